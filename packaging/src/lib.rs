@@ -1,0 +1,1 @@
+//! Empty: all the work is in build.rs, which packs the FMU.

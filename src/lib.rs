@@ -1,0 +1,23 @@
+//! Movable-bridge powertrain: a damped two-inertia drive line with induction
+//! motor and emergency-brake laws, its own event-locating Runge-Kutta stepper,
+//! and the FMI 2.0 Co-Simulation C API around it.
+//!
+//! Layers, each ignorant of the one above it:
+//! - [`model`]: the physics (parameters, drive and brake laws, the hybrid
+//!   powertrain with its modes). Knows nothing of FMI or of the stepper.
+//! - [`solver`]: the embedded Runge-Kutta pair, dense output, root finding.
+//!   Knows nothing of bridges.
+//! - [`simulation`]: drives the model with the solver, locates events,
+//!   tracks the exact peak, snapshots and (de)serialises the run.
+//! - [`rules`]: the design-code formulas (NEN 6786 and the damped rules).
+//! - `fmi2`: the C API, state machine, variable table, logging.
+
+pub mod model;
+pub mod rules;
+pub mod simulation;
+pub mod solver;
+
+mod fmi2;
+
+pub use model::params::{BrakeLaw, Direction, DriveLaw, LoadCase, Parameters, ParamError};
+pub use simulation::{Event, Inputs, Outputs, SimError, Simulation};

@@ -1,0 +1,6 @@
+//! The physics of MODEL.md: no FMI, no stepper.
+
+pub mod brake;
+pub mod drive;
+pub mod params;
+pub mod powertrain;
