@@ -280,6 +280,39 @@ impl Parameters {
         Ok(())
     }
 
+    /// Every parameter by its FMU name, enumerations and Booleans as numbers:
+    /// the form in which a saved state records what it was computed with.
+    pub fn named_values(&self) -> [(&'static str, f64); 24] {
+        let (m, b) = (&self.motor, &self.brake);
+        let flag = |x: bool| if x { 1.0 } else { 0.0 };
+        [
+            ("loadCase", self.load_case.index() as f64),
+            ("direction", self.direction.index() as f64),
+            ("drive", self.drive.index() as f64),
+            ("J1", self.j1),
+            ("J2", self.j2),
+            ("k", self.k),
+            ("c", self.c),
+            ("M1", self.m1),
+            ("M2", self.m2),
+            ("wn", self.wn),
+            ("w0", self.w0),
+            ("preloaded", flag(self.preloaded)),
+            ("motor.Mst", m.mst),
+            ("motor.Mbd", m.mbd),
+            ("motor.sb", m.sb),
+            ("motor.sn", m.sn),
+            ("motor.b0", m.b0),
+            ("motor.b1", m.b1),
+            ("brake.law", b.law.index() as f64),
+            ("brake.Mmax", b.mmax),
+            ("brake.Mhold", b.mhold),
+            ("brake.c1", b.c1),
+            ("brake.c2", b.c2),
+            ("brake.normalize", flag(b.normalize)),
+        ]
+    }
+
     /// The drive's maximum torque, `M1max` of the rules (MODEL.md §5).
     pub fn max_drive_torque(&self) -> f64 {
         match self.drive {

@@ -1,2 +1,450 @@
-//! The hybrid powertrain: two inertias, spring-damper, drive, brake and
-//! supports, with explicit modes (main session writes this).
+//! The hybrid powertrain of MODEL.md §1-4: two inertias joined by a
+//! spring-damper, a drive, an emergency brake with stick-slip, and deck
+//! supports. Each discrete mode has a smooth right-hand side; the switching
+//! functions say when a mode ends, the handlers say what comes next. The
+//! stepper integrates one mode at a time and never straddles a switch.
+//!
+//! State (relative coordinates, so that the twist keeps its own relative
+//! accuracy however far the bridge has turned):
+//! `[theta, phi2, dtheta, w2, E_drive, E_brake, E_load, E_damper]` with
+//! `theta = phi1 - phi2`, `dtheta = w1 - w2`; the last four are the work
+//! integrals of the energy balance (they do not steer the step size).
+
+use super::brake::BrakeCurve;
+use super::drive::{SlipRing, SlipRingBranch, SquirrelCage};
+use super::params::{BrakeLaw, DriveLaw, LoadCase, ParamError, Parameters};
+use nalgebra::SVector;
+
+pub const N: usize = 8;
+pub type State = SVector<f64, N>;
+
+pub const THETA: usize = 0;
+pub const PHI2: usize = 1;
+pub const DTHETA: usize = 2;
+pub const W2: usize = 3;
+pub const E_DRIVE: usize = 4;
+pub const E_BRAKE: usize = 5;
+pub const E_LOAD: usize = 6;
+pub const E_DAMPER: usize = 7;
+
+/// Input values as the physics sees them, constant over a step.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Loads {
+    /// External drive torque (drive = external) [N.m].
+    pub drive_torque: f64,
+    /// Extra load on J2 in the closing direction [N.m].
+    pub load_torque: f64,
+}
+
+/// The spring-damper between the two inertias.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SpringDamper {
+    pub k: f64,
+    pub c: f64,
+}
+
+impl SpringDamper {
+    /// Shaft torque Ms = k theta + c dtheta.
+    #[inline]
+    pub fn torque(&self, theta: f64, dtheta: f64) -> f64 {
+        self.k * theta + self.c * dtheta
+    }
+}
+
+/// The motor with its torque-speed law, mirrored for closing.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Drive {
+    pub law: DriveLaw,
+    /// +1 opening, -1 closing.
+    pub sign: f64,
+    pub m1: f64,
+    pub w_sync: f64,
+    pub cage: SquirrelCage,
+    pub ring: SlipRing,
+}
+
+impl Drive {
+    /// Per-unit speed in the drive's own direction.
+    #[inline]
+    pub fn per_unit_speed(&self, w1: f64) -> f64 {
+        self.sign * w1 / self.w_sync
+    }
+
+    /// Md on the given slip-ring branch (ignored by the other laws).
+    #[inline]
+    pub fn torque(&self, branch: SlipRingBranch, w1: f64, external: f64) -> f64 {
+        match self.law {
+            DriveLaw::Constant => self.sign * self.m1,
+            DriveLaw::External => external,
+            DriveLaw::SquirrelCage => self.sign * self.cage.torque(1.0 - self.per_unit_speed(w1)),
+            DriveLaw::SlipRing => self.sign * self.ring.torque_in(branch, self.per_unit_speed(w1)),
+        }
+    }
+}
+
+/// The brake's stick-slip mode, as Modelica's Rotational.Components.Brake.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum BrakeMode {
+    /// Not applied (no emergency stop yet).
+    Released,
+    /// Sliding with w1 > 0.
+    Forward,
+    /// Sliding with w1 < 0.
+    Backward,
+    /// J1 held at rest; the brake supplies the reaction torque.
+    Stuck,
+}
+
+/// Where the deck is with respect to its supports (load case 1, not preloaded).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum DeckMode {
+    Free,
+    OnSupports,
+}
+
+/// All discrete state. Plain data.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Modes {
+    pub emergency_stop: bool,
+    pub brake: BrakeMode,
+    /// Smoothed brake in its B(v) <= 0 region: torque clipped to zero.
+    pub brake_clipped: bool,
+    pub deck: DeckMode,
+    pub drive_branch: SlipRingBranch,
+}
+
+/// A switching function: positive while the current mode holds.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Switch {
+    /// Sliding brake: w1 reaches zero.
+    BrakeStops,
+    /// Smoothed brake: the pulse B(v) falls to zero (clipping starts).
+    PulseEnds,
+    /// Smoothed brake: the pulse B(v) rises above zero (clipping ends).
+    PulseStarts,
+    /// Held brake: the net torque exceeds the holding capacity, forward.
+    HoldExceededForward,
+    /// Held brake: the net torque exceeds the holding capacity, backward.
+    HoldExceededBackward,
+    /// Deck on supports: the shaft torque reaches the load.
+    LiftOff,
+    /// Free deck: it comes back down to its supports.
+    Landing,
+    /// Slip-ring drive: the speed leaves the branch upward.
+    DriveBranchUp,
+    /// Slip-ring drive: the speed leaves the branch downward.
+    DriveBranchDown,
+}
+
+/// The switches that are active in a mode, without allocating.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct SwitchSet {
+    items: [Option<Switch>; 6],
+    len: usize,
+}
+
+impl SwitchSet {
+    fn push(&mut self, s: Switch) {
+        self.items[self.len] = Some(s);
+        self.len += 1;
+    }
+    pub fn iter(&self) -> impl Iterator<Item = Switch> + '_ {
+        self.items[..self.len].iter().flatten().copied()
+    }
+}
+
+/// What a mode change did, for the run's log.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Transition {
+    BrakeHeld { holding_torque: f64 },
+    BrakeSlips { forward: bool },
+    LiftOff,
+    Landing { lost_energy: f64 },
+    DriveBranch { what: &'static str },
+    /// A mode flag changed with nothing worth logging (brake clipping).
+    Quiet,
+}
+
+/// The powertrain's constants and its current modes and loads.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Powertrain {
+    pub params: Parameters,
+    pub j1: f64,
+    pub j2: f64,
+    pub m2: f64,
+    pub shaft: SpringDamper,
+    pub drive: Drive,
+    pub brake: BrakeCurve,
+    /// Torque the held brake can resist before it slips [N.m]: the static
+    /// capacity, or the sliding torque at rest if that is larger (else a
+    /// "slip" would stop again at once).
+    pub hold_capacity: f64,
+    /// The deck has supports to rest on (load case 1, not preloaded).
+    pub has_supports: bool,
+    pub modes: Modes,
+    pub loads: Loads,
+}
+
+impl Powertrain {
+    /// The powertrain in its initial modes, with the initial state of the load
+    /// case (MODEL.md §2). Modes that are due at t0 are not yet settled.
+    pub fn new(p: &Parameters, loads: Loads) -> Result<(Self, State), ParamError> {
+        p.validate()?;
+        let cage = SquirrelCage::from_data(&p.motor)?;
+        let ring = SlipRing::from_data(&p.motor)?;
+        let drive = Drive {
+            law: p.drive,
+            sign: p.direction.sign(),
+            m1: p.m1,
+            w_sync: p.w_sync(),
+            cage,
+            ring,
+        };
+        let brake = BrakeCurve::new(&p.brake, p.wn);
+        let hold_capacity = p.brake.mhold.max(brake.torque(0.0));
+        let has_supports = p.load_case == LoadCase::OpeningFromClosed && !p.preloaded;
+        let s = drive.sign;
+        let mut y = State::zeros();
+        let w_start = match p.load_case {
+            LoadCase::OpeningFromClosed => s * p.w0,
+            LoadCase::AcceleratingAtSpeed | LoadCase::BrakingAtFullSpeed => s * p.wn,
+        };
+        // phi2 counts from the closed position; the preload twists the drive side.
+        y[THETA] = if has_supports { 0.0 } else { p.m2 / p.k };
+        y[W2] = if p.load_case == LoadCase::OpeningFromClosed { 0.0 } else { w_start };
+        y[DTHETA] = w_start - y[W2];
+        let modes = Modes {
+            emergency_stop: false,
+            brake: BrakeMode::Released,
+            brake_clipped: false,
+            deck: if has_supports { DeckMode::OnSupports } else { DeckMode::Free },
+            drive_branch: ring.branch_at(drive.per_unit_speed(w_start)),
+        };
+        let pt = Powertrain {
+            params: *p,
+            j1: p.j1,
+            j2: p.j2,
+            m2: p.m2,
+            shaft: SpringDamper { k: p.k, c: p.c },
+            drive,
+            brake,
+            hold_capacity,
+            has_supports,
+            modes,
+            loads,
+        };
+        Ok((pt, y))
+    }
+
+    #[inline]
+    pub fn w1(y: &State) -> f64 {
+        y[DTHETA] + y[W2]
+    }
+
+    /// Drive torque Md in the current modes.
+    #[inline]
+    pub fn motor_torque(&self, y: &State) -> f64 {
+        if self.modes.emergency_stop {
+            0.0
+        } else {
+            self.drive.torque(self.modes.drive_branch, Self::w1(y), self.loads.drive_torque)
+        }
+    }
+
+    /// Shaft torque Ms = Mk + Mc.
+    #[inline]
+    pub fn shaft_torque(&self, y: &State) -> f64 {
+        self.shaft.torque(y[THETA], y[DTHETA])
+    }
+
+    /// Load on J2, closing direction: ML = M2 + loadTorque.
+    #[inline]
+    pub fn load(&self) -> f64 {
+        self.m2 + self.loads.load_torque
+    }
+
+    /// Sliding brake torque magnitude at sliding speed v on the current branch.
+    #[inline]
+    fn sliding_torque(&self, v: f64) -> f64 {
+        if self.modes.brake_clipped {
+            0.0
+        } else {
+            self.brake.unclipped(v)
+        }
+    }
+
+    /// Brake torque Mb, as it enters `J1 dw1/dt = Md - Mb - Ms`.
+    #[inline]
+    pub fn brake_torque(&self, y: &State) -> f64 {
+        match self.modes.brake {
+            BrakeMode::Released => 0.0,
+            BrakeMode::Forward => self.sliding_torque(Self::w1(y)),
+            BrakeMode::Backward => -self.sliding_torque(-Self::w1(y)),
+            BrakeMode::Stuck => self.motor_torque(y) - self.shaft_torque(y),
+        }
+    }
+
+    /// The right-hand side of the current mode, smooth in y.
+    #[inline]
+    pub fn derivative(&self, y: &State) -> State {
+        let w2 = y[W2];
+        let w1 = y[DTHETA] + w2;
+        let ms = self.shaft_torque(y);
+        let md = self.motor_torque(y);
+        let mb = self.brake_torque(y);
+        let ml = self.load();
+        let dw1 = if self.modes.brake == BrakeMode::Stuck { 0.0 } else { (md - mb - ms) / self.j1 };
+        let dw2 = if self.modes.deck == DeckMode::OnSupports { 0.0 } else { (ms - ml) / self.j2 };
+        let mut d = State::zeros();
+        d[THETA] = y[DTHETA];
+        d[PHI2] = w2;
+        d[DTHETA] = dw1 - dw2;
+        d[W2] = dw2;
+        d[E_DRIVE] = md * w1;
+        d[E_BRAKE] = mb * w1;
+        d[E_LOAD] = ml * w2;
+        d[E_DAMPER] = self.shaft.c * y[DTHETA] * y[DTHETA];
+        d
+    }
+
+    /// The switching functions of the current mode.
+    pub fn switches(&self) -> SwitchSet {
+        let mut set = SwitchSet::default();
+        let m = &self.modes;
+        match m.brake {
+            BrakeMode::Forward | BrakeMode::Backward => {
+                set.push(Switch::BrakeStops);
+                if self.brake.law == BrakeLaw::Smoothed {
+                    set.push(if m.brake_clipped { Switch::PulseStarts } else { Switch::PulseEnds });
+                }
+            }
+            BrakeMode::Stuck => {
+                set.push(Switch::HoldExceededForward);
+                set.push(Switch::HoldExceededBackward);
+            }
+            BrakeMode::Released => {}
+        }
+        match m.deck {
+            DeckMode::OnSupports => set.push(Switch::LiftOff),
+            DeckMode::Free if self.has_supports => set.push(Switch::Landing),
+            DeckMode::Free => {}
+        }
+        if self.drive.law == DriveLaw::SlipRing && !m.emergency_stop {
+            let (lo, hi) = self.drive.ring.branch_bounds(m.drive_branch);
+            if hi.is_finite() {
+                set.push(Switch::DriveBranchUp);
+            }
+            if lo.is_finite() {
+                set.push(Switch::DriveBranchDown);
+            }
+        }
+        set
+    }
+
+    /// The value of a switching function; the mode ends where it turns negative.
+    #[inline]
+    pub fn switch_value(&self, s: Switch, y: &State) -> f64 {
+        let w1 = Self::w1(y);
+        let sliding_speed = if self.modes.brake == BrakeMode::Backward { -w1 } else { w1 };
+        match s {
+            Switch::BrakeStops => sliding_speed,
+            Switch::PulseEnds => self.brake.unclipped(sliding_speed),
+            Switch::PulseStarts => -self.brake.unclipped(sliding_speed),
+            Switch::HoldExceededForward => self.hold_capacity - (self.motor_torque(y) - self.shaft_torque(y)),
+            Switch::HoldExceededBackward => self.hold_capacity + (self.motor_torque(y) - self.shaft_torque(y)),
+            Switch::LiftOff => self.load() - self.shaft_torque(y),
+            Switch::Landing => y[PHI2],
+            Switch::DriveBranchUp => {
+                let (_, hi) = self.drive.ring.branch_bounds(self.modes.drive_branch);
+                hi - self.drive.per_unit_speed(w1)
+            }
+            Switch::DriveBranchDown => {
+                let (lo, _) = self.drive.ring.branch_bounds(self.modes.drive_branch);
+                self.drive.per_unit_speed(w1) - lo
+            }
+        }
+    }
+
+    /// Start sliding in a direction, on the pulse branch that holds at w1.
+    fn enter_sliding(&mut self, forward: bool, y: &State) {
+        self.modes.brake = if forward { BrakeMode::Forward } else { BrakeMode::Backward };
+        let v = if forward { Self::w1(y) } else { -Self::w1(y) };
+        self.modes.brake_clipped = self.brake.law == BrakeLaw::Smoothed && self.brake.unclipped(v) <= 0.0;
+    }
+
+    /// Carry out the mode change that switch `s` announces, at the current point.
+    pub fn handle(&mut self, s: Switch, y: &mut State) -> Transition {
+        match s {
+            Switch::BrakeStops => {
+                // J1 stops exactly: w1 = 0 while w2 keeps its value.
+                y[DTHETA] = -y[W2];
+                self.modes.brake = BrakeMode::Stuck;
+                self.modes.brake_clipped = false;
+                Transition::BrakeHeld { holding_torque: self.brake_torque(y) }
+            }
+            Switch::PulseEnds => {
+                self.modes.brake_clipped = true;
+                Transition::Quiet
+            }
+            Switch::PulseStarts => {
+                self.modes.brake_clipped = false;
+                Transition::Quiet
+            }
+            Switch::HoldExceededForward | Switch::HoldExceededBackward => {
+                let forward = s == Switch::HoldExceededForward;
+                self.enter_sliding(forward, y);
+                Transition::BrakeSlips { forward }
+            }
+            Switch::LiftOff => {
+                self.modes.deck = DeckMode::Free;
+                Transition::LiftOff
+            }
+            Switch::Landing => {
+                // Inelastic impact: the deck's kinetic energy goes into the supports.
+                let w1 = Self::w1(y);
+                let lost_energy = 0.5 * self.j2 * y[W2] * y[W2];
+                y[PHI2] = 0.0;
+                y[W2] = 0.0;
+                y[DTHETA] = w1;
+                self.modes.deck = DeckMode::OnSupports;
+                Transition::Landing { lost_energy }
+            }
+            Switch::DriveBranchUp | Switch::DriveBranchDown => {
+                let up = s == Switch::DriveBranchUp;
+                let next = self.drive.ring.next_branch(self.modes.drive_branch, up);
+                self.modes.drive_branch = next;
+                Transition::DriveBranch {
+                    what: match next {
+                        SlipRingBranch::Natural => "slip-ring resistors all cut out: natural motor curve",
+                        SlipRingBranch::Sawtooth(_) if up => "slip-ring: next resistor step",
+                        SlipRingBranch::Sawtooth(_) => "slip-ring: back to the previous resistor step",
+                        SlipRingBranch::Standstill => "slip-ring: speed below standstill",
+                    },
+                }
+            }
+        }
+    }
+
+    /// Drive off, brake on (latched). The brake mode follows the sign of w1.
+    pub fn apply_emergency_stop(&mut self, y: &State) {
+        if self.modes.emergency_stop {
+            return;
+        }
+        self.modes.emergency_stop = true;
+        let w1 = Self::w1(y);
+        if w1 > 0.0 {
+            self.enter_sliding(true, y);
+        } else if w1 < 0.0 {
+            self.enter_sliding(false, y);
+        } else {
+            self.modes.brake = BrakeMode::Stuck;
+            self.modes.brake_clipped = false;
+        }
+    }
+
+    /// Kinetic plus spring energy [J].
+    pub fn stored_energy(&self, y: &State) -> f64 {
+        let w1 = Self::w1(y);
+        0.5 * self.j1 * w1 * w1 + 0.5 * self.j2 * y[W2] * y[W2] + 0.5 * self.shaft.k * y[THETA] * y[THETA]
+    }
+}

@@ -1,0 +1,361 @@
+//! The powertrain library against independent truth: the closed forms of
+//! MODEL.md §6, energy balances, and the behaviour MODEL.md §2-4 prescribes.
+
+use movable_bridge_powertrain::model::params::{BrakeLaw, Direction, DriveLaw, LoadCase, Parameters};
+use movable_bridge_powertrain::model::powertrain::{Powertrain, E_BRAKE, E_DAMPER, E_DRIVE, E_LOAD};
+use movable_bridge_powertrain::{Event, Inputs, Outputs, Simulation};
+
+fn sim(p: Parameters, tol: f64) -> Simulation {
+    Simulation::new(p, 0.0, Some(tol), Inputs::default()).expect("valid parameters")
+}
+
+fn run_to(s: &mut Simulation, t: f64) -> Vec<Event> {
+    let mut ev = Vec::new();
+    s.advance(t, &mut |e| ev.push(*e)).expect("advance");
+    ev
+}
+
+/// Spring torque of a damped 1-DOF oscillator of the twist with constant
+/// forcing: Mk(0) = mk0, dMk/dt(0) = dmk0, equilibrium mk_eq (MODEL.md §6).
+fn oscillator(mk0: f64, dmk0: f64, mk_eq: f64, omega: f64, zeta: f64, t: f64) -> f64 {
+    let a = mk0 - mk_eq;
+    let wd = omega * (1.0 - zeta * zeta).sqrt();
+    let b = (dmk0 + zeta * omega * a) / wd;
+    mk_eq + (-zeta * omega * t).exp() * (a * (wd * t).cos() + b * (wd * t).sin())
+}
+
+struct Exact {
+    omega: f64,
+    zeta: f64,
+    e: f64,
+}
+
+fn exact(p: &Parameters) -> Exact {
+    let omega = (p.k / p.j1 + p.k / p.j2).sqrt();
+    Exact { omega, zeta: (p.c / p.j1 + p.c / p.j2) / (2.0 * omega), e: p.j2 / (p.j1 + p.j2) }
+}
+
+/// Max abs deviation of the simulated spring torque from `truth` on a grid.
+fn max_error(s: &mut Simulation, t_end: f64, n: usize, truth: impl Fn(f64) -> f64) -> (f64, f64) {
+    let (mut err, mut scale) = (0.0f64, 0.0f64);
+    for i in 1..=n {
+        let t = t_end * i as f64 / n as f64;
+        run_to(s, t);
+        let mk = s.outputs().spring_torque;
+        err = err.max((mk - truth(t)).abs());
+        scale = scale.max(mk.abs());
+    }
+    (err, scale)
+}
+
+fn check_closed_form(p: Parameters, t_end: f64, truth: impl Fn(f64) -> f64 + Copy, what: &str) {
+    let mut tight = sim(p, 1e-10);
+    let (err, _) = max_error(&mut tight, t_end, 2000, truth);
+    assert!(err <= 1e-8, "{what}: error {err:e} N.m at tol 1e-10");
+    let mut default = sim(p, Simulation::DEFAULT_TOLERANCE);
+    let (err_d, scale) = max_error(&mut default, t_end, 2000, truth);
+    assert!(err_d <= 1e-5 * scale, "{what}: error {err_d:e} N.m at the default tolerance (scale {scale})");
+    eprintln!("{what}: max error {err:.2e} N.m at 1e-10, {:.2e} relative at default", err_d / scale);
+}
+
+#[test]
+fn undamped_opening_follows_eq_10_and_peaks_at_eq_12() {
+    for w0 in [0.0, 3.0] {
+        let p = Parameters { c: 0.0, w0, ..Parameters::default() };
+        let x = exact(&p);
+        let ma = p.m1 - p.m2;
+        let truth = move |t: f64| {
+            p.m2 + x.e * ma * (1.0 - (x.omega * t).cos()) + p.k * w0 / x.omega * (x.omega * t).sin()
+        };
+        check_closed_form(p, 10.0, truth, &format!("undamped opening, w0 = {w0}"));
+        // Eq. 12: the peak, reached exactly between the samples.
+        let mut s = sim(p, 1e-10);
+        run_to(&mut s, 10.0);
+        let peak = p.m2 + x.e * ma + ((x.e * ma).powi(2) + (p.k * w0 / x.omega).powi(2)).sqrt();
+        let got = s.outputs().peak_spring_torque;
+        assert!((got - peak).abs() <= 1e-8, "Eq. 12 peak {peak}, simulated {got}");
+    }
+}
+
+#[test]
+fn damped_step_response_follows_eq_62_with_its_extremum_at_pi_over_wd() {
+    // Load case 2: both sides at nominal speed, the drive steps from M2 to M1.
+    let p = Parameters { load_case: LoadCase::AcceleratingAtSpeed, ..Parameters::default() };
+    let x = exact(&p);
+    let mk_eq = p.m2 + x.e * (p.m1 - p.m2);
+    let truth = move |t: f64| oscillator(p.m2, 0.0, mk_eq, x.omega, x.zeta, t);
+    check_closed_form(p, 10.0, truth, "damped step, load case 2");
+    let mut s = sim(p, 1e-10);
+    run_to(&mut s, 10.0);
+    let wd = x.omega * (1.0 - x.zeta * x.zeta).sqrt();
+    let o = s.outputs();
+    assert!((o.peak_time - std::f64::consts::PI / wd).abs() < 1e-6, "peak at {} s", o.peak_time);
+    assert!((o.peak_spring_torque - truth(std::f64::consts::PI / wd)).abs() < 1e-8);
+}
+
+#[test]
+fn damped_opening_with_a_starting_speed_adds_the_free_vibration() {
+    let p = Parameters { w0: 4.0, ..Parameters::default() };
+    let x = exact(&p);
+    let mk_eq = p.m2 + x.e * (p.m1 - p.m2);
+    let truth = move |t: f64| oscillator(p.m2, p.k * p.w0, mk_eq, x.omega, x.zeta, t);
+    check_closed_form(p, 10.0, truth, "damped opening, w0 = 4");
+}
+
+#[test]
+fn closing_mirrors_the_drive_while_m2_keeps_closing() {
+    let p = Parameters { direction: Direction::Closing, w0: 2.0, ..Parameters::default() };
+    let x = exact(&p);
+    // Md = -M1 on J1, M2 still on J2: the twist settles at e(-M1) + (1-e) M2.
+    let mk_eq = -x.e * p.m1 + (1.0 - x.e) * p.m2;
+    let truth = move |t: f64| oscillator(p.m2, -p.k * p.w0, mk_eq, x.omega, x.zeta, t);
+    check_closed_form(p, 10.0, truth, "closing, w0 = 2");
+    let mut s = sim(p, 1e-8);
+    run_to(&mut s, 1.0);
+    assert!(s.outputs().w1 < 0.0 && s.outputs().motor_torque == -p.m1);
+}
+
+#[test]
+fn constant_brake_follows_the_closed_form_until_it_holds() {
+    let mut p = Parameters { load_case: LoadCase::BrakingAtFullSpeed, ..Parameters::default() };
+    p.brake.law = BrakeLaw::Constant;
+    let x = exact(&p);
+    let mk_eq = -x.e * p.brake.mmax + (1.0 - x.e) * p.m2;
+    let truth = move |t: f64| oscillator(p.m2, 0.0, mk_eq, x.omega, x.zeta, t);
+    // w1 reaches 0 after roughly wn J_total / (Mmax + M2): stay well before it.
+    let t_stop_estimate = p.wn * (p.j1 + p.j2) / (p.brake.mmax + p.m2);
+    check_closed_form(p, 0.8 * t_stop_estimate, truth, "constant brake, sliding");
+}
+
+#[test]
+fn peak_does_not_depend_on_the_communication_step() {
+    let cases = [
+        Parameters::default(),
+        Parameters { drive: DriveLaw::SlipRing, ..Parameters::default() },
+        Parameters { load_case: LoadCase::BrakingAtFullSpeed, ..Parameters::default() },
+    ];
+    for p in cases {
+        let peaks: Vec<(f64, f64)> = [1e-4, 1e-2, 0.5]
+            .iter()
+            .map(|&h| {
+                let mut s = sim(p, Simulation::DEFAULT_TOLERANCE);
+                let n = (10.0 / h).round() as usize;
+                for i in 1..=n {
+                    run_to(&mut s, i as f64 * h);
+                }
+                (s.outputs().peak_spring_torque, s.outputs().peak_time)
+            })
+            .collect();
+        for w in peaks.windows(2) {
+            assert!(
+                ((w[0].0 - w[1].0) / w[0].0).abs() <= 1e-9,
+                "{:?}/{:?}: peaks {peaks:?}",
+                p.load_case,
+                p.drive
+            );
+            assert!((w[0].1 - w[1].1).abs() <= 1e-9, "peak times {peaks:?}");
+        }
+    }
+}
+
+/// Stored energy now minus at the start, against the work integrals.
+fn energy_residual(s: &Simulation, stored0: f64) -> (f64, f64) {
+    let y = s.state();
+    let pt: &Powertrain = s.powertrain();
+    let stored = pt.stored_energy(y);
+    let work = y[E_DRIVE] - y[E_BRAKE] - y[E_LOAD] - y[E_DAMPER] - s.impact_energy();
+    let scale = stored.abs() + stored0.abs() + y[E_DRIVE].abs() + y[E_BRAKE].abs() + y[E_LOAD].abs() + y[E_DAMPER].abs();
+    (stored - stored0 - work, scale)
+}
+
+fn load_case_variants() -> Vec<(&'static str, Parameters)> {
+    let d = Parameters::default();
+    let mut constant_brake = Parameters { load_case: LoadCase::BrakingAtFullSpeed, ..d };
+    constant_brake.brake.law = BrakeLaw::Constant;
+    vec![
+        ("opening, constant", d),
+        ("opening, squirrel cage", Parameters { drive: DriveLaw::SquirrelCage, ..d }),
+        ("opening, slip ring", Parameters { drive: DriveLaw::SlipRing, ..d }),
+        ("opening, on supports", Parameters { preloaded: false, ..d }),
+        ("opening, closing direction", Parameters { direction: Direction::Closing, ..d }),
+        ("accelerating", Parameters { load_case: LoadCase::AcceleratingAtSpeed, ..d }),
+        ("decelerating, squirrel cage", Parameters { load_case: LoadCase::AcceleratingAtSpeed, drive: DriveLaw::SquirrelCage, ..d }),
+        ("braking, smoothed", Parameters { load_case: LoadCase::BrakingAtFullSpeed, ..d }),
+        ("braking, constant", constant_brake),
+    ]
+}
+
+#[test]
+fn energy_balance_holds_in_every_load_case() {
+    for (what, p) in load_case_variants() {
+        let mut s = sim(p, 1e-8);
+        let stored0 = s.powertrain().stored_energy(s.state());
+        for i in 1..=20 {
+            run_to(&mut s, 0.5 * i as f64);
+            let (res, scale) = energy_residual(&s, stored0);
+            assert!(res.abs() <= 1e-6 * scale, "{what}: residual {res:e} J of {scale} J at t = {}", s.time());
+        }
+        eprintln!("{what}: energy residual {:.1e} J", energy_residual(&s, stored0).0);
+    }
+}
+
+#[test]
+fn emergency_stop_input_during_opening_latches_and_brakes() {
+    let mut s = sim(Parameters::default(), 1e-8);
+    run_to(&mut s, 3.0);
+    let w_before = s.outputs().w1;
+    assert!(w_before > 0.0);
+    s.set_inputs(Inputs { emergency_stop: true, ..Inputs::default() });
+    let ev = run_to(&mut s, 3.5);
+    assert!(matches!(ev.first(), Some(Event::EmergencyStop { t }) if *t == 3.0), "{ev:?}");
+    assert_eq!(s.outputs().motor_torque, 0.0);
+    s.set_inputs(Inputs::default()); // latched: switching it off does nothing
+    let ev = run_to(&mut s, 10.0);
+    assert_eq!(s.outputs().motor_torque, 0.0);
+    assert!(ev.iter().any(|e| matches!(e, Event::BrakeHeld { .. })), "{ev:?}");
+    assert!(s.outputs().brake_held);
+}
+
+#[test]
+fn held_brake_keeps_j1_at_rest_with_the_reaction_torque() {
+    let p = Parameters { load_case: LoadCase::BrakingAtFullSpeed, ..Parameters::default() };
+    let mut s = sim(p, 1e-8);
+    let ev = run_to(&mut s, 10.0);
+    let t_held = ev
+        .iter()
+        .find_map(|e| if let Event::BrakeHeld { t, .. } = e { Some(*t) } else { None })
+        .expect("the brake stops J1 within 10 s");
+    let mut s = sim(p, 1e-8);
+    run_to(&mut s, t_held);
+    let mut t = t_held;
+    while t < 15.0 {
+        t += 0.01;
+        run_to(&mut s, t);
+        let o: Outputs = s.outputs();
+        assert!(o.brake_held, "held at t = {t}");
+        assert_eq!(o.w1, 0.0, "w1 exactly zero while held, t = {t}");
+        assert_eq!(o.brake_torque, o.motor_torque - o.shaft_torque, "reaction torque");
+        assert!(o.brake_torque.abs() <= p.brake.mhold);
+    }
+}
+
+#[test]
+fn brake_slips_when_the_reaction_exceeds_the_holding_capacity() {
+    let mut p = Parameters { load_case: LoadCase::BrakingAtFullSpeed, ..Parameters::default() };
+    p.brake.mhold = 6.0; // below the static load M2 = 7.35: it cannot hold the bridge
+    let mut s = sim(p, 1e-10);
+    let mut events = Vec::new();
+    let mut slip_torques = Vec::new();
+    for i in 1..=2000 {
+        let ev = run_to(&mut s, 0.01 * i as f64);
+        for e in &ev {
+            if let Event::BrakeSlips { forward, .. } = e {
+                slip_torques.push((*forward, s.outputs().shaft_torque));
+            }
+        }
+        events.extend(ev);
+    }
+    let held = events.iter().position(|e| matches!(e, Event::BrakeHeld { .. })).expect("held once");
+    let slip = events.iter().position(|e| matches!(e, Event::BrakeSlips { .. })).expect("then slips");
+    assert!(slip > held, "{events:?}");
+    // The reaction at the slip is the holding capacity (to the event tolerance).
+    let (t_slip, forward) = match events[slip] {
+        Event::BrakeSlips { t, forward } => (t, forward),
+        _ => unreachable!(),
+    };
+    assert!(!forward, "the load pulls the bridge closed");
+    let mut s = sim(p, 1e-10);
+    run_to(&mut s, t_slip);
+    let ms = s.outputs().shaft_torque;
+    assert!((ms.abs() - p.brake.mhold).abs() < 1e-6, "|Ms| = {ms} at the slip, Mhold = {}", p.brake.mhold);
+}
+
+#[test]
+fn deck_rests_on_its_supports_until_the_shaft_lifts_it() {
+    let p = Parameters { preloaded: false, ..Parameters::default() };
+    let mut s = sim(p, 1e-10);
+    assert!(s.outputs().on_supports);
+    let mut t_lift = None;
+    for i in 1..=1000 {
+        let t = 0.001 * i as f64;
+        let ev = run_to(&mut s, t);
+        if let Some(Event::LiftOff { t }) = ev.iter().find(|e| matches!(e, Event::LiftOff { .. })) {
+            t_lift = Some(*t);
+            break;
+        }
+        let o = s.outputs();
+        assert!(o.on_supports && o.w2 == 0.0 && o.phi2 == 0.0, "deck still at t = {t}");
+        assert!(o.shaft_torque < p.m2);
+    }
+    let t_lift = t_lift.expect("lifts off within 1 s");
+    let mut s = sim(p, 1e-10);
+    run_to(&mut s, t_lift);
+    assert!((s.outputs().shaft_torque - p.m2).abs() < 1e-7, "Ms = ML at lift-off");
+    assert!(!s.outputs().on_supports);
+}
+
+#[test]
+fn deck_lands_inelastically_when_the_drive_lets_go() {
+    let p = Parameters { preloaded: false, drive: DriveLaw::External, ..Parameters::default() };
+    let mut s = Simulation::new(p, 0.0, Some(1e-10), Inputs { drive_torque: 12.0, ..Inputs::default() }).unwrap();
+    let stored0 = s.powertrain().stored_energy(s.state());
+    let mut events = run_to(&mut s, 1.0);
+    s.set_inputs(Inputs { drive_torque: 0.0, ..Inputs::default() });
+    for i in 1..=90 {
+        events.extend(run_to(&mut s, 1.0 + 0.1 * i as f64));
+        let o = s.outputs();
+        assert!(o.phi2 >= 0.0, "the deck never goes below its supports: phi2 = {}", o.phi2);
+    }
+    assert!(events.iter().any(|e| matches!(e, Event::LiftOff { .. })), "{events:?}");
+    assert!(events.iter().any(|e| matches!(e, Event::Landing { .. })), "{events:?}");
+    assert!(s.impact_energy() > 0.0);
+    let (res, scale) = energy_residual(&s, stored0);
+    assert!(res.abs() <= 1e-7 * scale, "energy balance with impact losses: {res:e} J");
+}
+
+#[test]
+fn snapshot_restores_the_continuation_bit_for_bit() {
+    for (what, p) in load_case_variants() {
+        let mut a = sim(p, 1e-6);
+        run_to(&mut a, 2.345);
+        let mut bytes = Vec::new();
+        a.serialize(&mut bytes);
+        let mut b = Simulation::deserialize(&bytes, &p).expect("own state");
+        let mut c = a.clone();
+        for s in [&mut a, &mut b, &mut c] {
+            run_to(s, 7.0);
+        }
+        assert_eq!(a.outputs(), b.outputs(), "{what}: deserialised continuation");
+        assert_eq!(a.outputs(), c.outputs(), "{what}: cloned continuation");
+    }
+}
+
+#[test]
+fn snapshot_refuses_corrupt_or_foreign_bytes() {
+    use movable_bridge_powertrain::simulation::StateError;
+    let p = Parameters::default();
+    let mut s = sim(p, 1e-6);
+    run_to(&mut s, 1.0);
+    let mut bytes = Vec::new();
+    s.serialize(&mut bytes);
+    assert_eq!(Simulation::deserialize(&bytes[..10], &p).unwrap_err(), StateError::BadTag);
+    assert!(matches!(Simulation::deserialize(&bytes[..bytes.len() - 8], &p), Err(StateError::BadLength { .. })));
+    let mut v2 = bytes.clone();
+    v2[4] = 9;
+    assert!(matches!(Simulation::deserialize(&v2, &p), Err(StateError::BadVersion { found: 9, .. })));
+    let other = Parameters { k: 3.0, ..p };
+    assert_eq!(Simulation::deserialize(&bytes, &other).unwrap_err(), StateError::ParameterMismatch { name: "k" });
+    // Random corruption of the data: refused or restored, never a panic.
+    let mut x = 0x2545F4914F6CDD1Du64;
+    for _ in 0..2000 {
+        let mut b = bytes.clone();
+        for _ in 0..3 {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            let i = 16 + (x as usize) % (b.len() - 16);
+            b[i] = (x >> 32) as u8;
+        }
+        let _ = Simulation::deserialize(&b, &p);
+    }
+}
