@@ -28,7 +28,8 @@ fn stationary_points(c1: f64, c2: f64, wn: f64) -> [Option<f64>; 2] {
         return [inside(-c / b), None];
     }
     let disc = b * b - 4.0 * a * c;
-    if !(disc >= 0.0) {
+    // NaN data falls through to the endpoints, which carry the NaN.
+    if disc.is_nan() || disc < 0.0 {
         return [None, None];
     }
     // The form without cancellation: for c1 close to c2 one root runs off to
