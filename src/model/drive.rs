@@ -309,6 +309,9 @@ mod tests {
             MotorData { mbd: f64::NAN, ..d },
             MotorData { mbd: f64::INFINITY, ..d },
             MotorData { mst: f64::NEG_INFINITY, ..d },
+            // Finite, but the coefficient arithmetic overflows.
+            MotorData { mst: 1e308, mbd: f64::MAX, ..d },
+            MotorData { mst: f64::MAX / 2.0, mbd: f64::MAX, sb: 0.999, ..d },
         ];
         for m in bad {
             let e = SquirrelCage::from_data(&m).unwrap_err();
