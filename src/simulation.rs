@@ -4,7 +4,7 @@
 
 use crate::model::params::Parameters;
 use crate::model::powertrain::{Loads, Powertrain, State, Switch, Transition, N, THETA};
-use crate::solver::{roots::bracketed_root, DenseStep, Dopri5, OdeSystem, Stats, StepError, Tolerance};
+use crate::solver::{roots::{bracketed_root, root_bracket}, DenseStep, Dopri5, OdeSystem, Stats, StepError, Tolerance};
 use nalgebra::SVector;
 use std::fmt;
 
@@ -161,6 +161,8 @@ struct Segment {
 pub struct Simulation {
     params: Parameters,
     pt: Powertrain,
+    /// The relative tolerance asked for (clamped), and what the stepper uses.
+    rel_tol: f64,
     tol: Tolerance<N>,
     h_max: f64,
     /// Communication time and the state there.
@@ -198,7 +200,9 @@ impl Simulation {
     pub const DEFAULT_TOLERANCE: f64 = 1e-6;
     /// Tolerances outside this range are clamped to it: tighter cannot be met
     /// in double precision, looser would miss the peaks.
-    pub const TOLERANCE_RANGE: (f64, f64) = (1e-13, 1e-2);
+    pub const TOLERANCE_RANGE: (f64, f64) = (1e-12, 1e-2);
+    /// Local error target of the stepper, relative to the requested tolerance.
+    pub const LOCAL_TOLERANCE_FACTOR: f64 = 0.1;
 
     /// Validates the parameters and sets up the load case at `start_time`.
     pub fn new(
@@ -221,7 +225,10 @@ impl Simulation {
         let twist = torque / params.k;
         let speed = params.wn.max(params.w0.abs());
         let scale = SVector::<f64, N>::from([twist, twist.max(1.0), twist * d.omega, speed, 0.0, 0.0, 0.0, 0.0]);
-        let tol = Tolerance { rel, abs: scale * rel, in_norm: [true, true, true, true, false, false, false, false] };
+        // The stepper aims at a tenth of the requested tolerance per step, so
+        // that the error accumulated over a run of ten periods stays within it.
+        let local = rel * Self::LOCAL_TOLERANCE_FACTOR;
+        let tol = Tolerance { rel: local, abs: scale * local, in_norm: [true, true, true, true, false, false, false, false] };
         // At most an eighth of the natural period per step: the switching
         // functions and the twist extrema are sampled inside each step.
         let h_max = std::f64::consts::TAU / d.omega / 8.0;
@@ -229,6 +236,7 @@ impl Simulation {
         let mut sim = Simulation {
             params,
             pt,
+            rel_tol: rel,
             tol,
             h_max,
             t: start_time,
@@ -261,7 +269,7 @@ impl Simulation {
     }
     /// The relative tolerance in use (after clamping).
     pub fn tolerance(&self) -> f64 {
-        self.tol.rel
+        self.rel_tol
     }
     /// The powertrain with its current modes (for tests and diagnostics).
     pub fn powertrain(&self) -> &Powertrain {
@@ -416,7 +424,9 @@ impl Simulation {
                 }
                 let gb = g(tb);
                 if gb < 0.0 {
-                    let root = bracketed_root(g, ta, tb, ga, gb);
+                    // The end just past the crossing: there the new mode's
+                    // switching functions already hold, so it cannot flip back.
+                    let root = root_bracket(g, ta, tb, ga, gb).hi;
                     if first.is_none_or(|(tf, _)| root < tf) {
                         first = Some((root, s));
                     }
@@ -443,7 +453,7 @@ impl Simulation {
         let h = seg.dense.h;
         let s_end = if seg.end >= seg.dense.t1() { 1.0 } else { ((seg.end - seg.dense.t0) / h).clamp(0.0, 1.0) };
         let k = self.pt.shaft.k;
-        let mut push = |seg: &mut Segment, s: f64| {
+        let push = |seg: &mut Segment, s: f64| {
             if seg.n_candidates < MAX_CANDIDATES {
                 seg.candidates[seg.n_candidates] = (seg.dense.t0 + s * h, (k * poly_value(&p, s)).abs());
                 seg.n_candidates += 1;
@@ -566,7 +576,7 @@ mod snapshot {
         for (_, v) in s.params.named_values() {
             w.f(v);
         }
-        w.f(s.tol.rel);
+        w.f(s.rel_tol);
         w.f(s.t);
         w.v(&s.y);
         w.b(s.inputs.emergency_stop);

@@ -137,7 +137,7 @@ fn peak_does_not_depend_on_the_communication_step() {
     for p in cases {
         let peaks: Vec<(f64, f64)> = [1e-4, 1e-2, 0.5]
             .iter()
-            .map(|&h| {
+            .map(|&h: &f64| {
                 let mut s = sim(p, Simulation::DEFAULT_TOLERANCE);
                 let n = (10.0 / h).round() as usize;
                 for i in 1..=n {
@@ -358,4 +358,63 @@ fn snapshot_refuses_corrupt_or_foreign_bytes() {
         }
         let _ = Simulation::deserialize(&b, &p);
     }
+}
+
+/// Peak |Mk|, its time, and the dynamic part: the peak above the static load M2.
+fn peak_of(p: Parameters) -> (f64, f64, f64) {
+    let mut s = sim(p, 1e-8);
+    run_to(&mut s, 10.0);
+    let o = s.outputs();
+    (o.peak_spring_torque, o.peak_time, o.peak_spring_torque - p.m2)
+}
+
+#[test]
+fn paper_comparison_of_drive_and_brake_laws() {
+    use movable_bridge_powertrain::rules;
+    let d = Parameters::default();
+    let constant = peak_of(d);
+    let cage = peak_of(Parameters { drive: DriveLaw::SquirrelCage, ..d });
+    eprintln!("opening from closed (paper Table 5), M2 = {} N.m:", d.m2);
+    eprintln!("  NEN 6786 rule {:.3}, damped rule {:.3}", rules::nen(&d), rules::damped(&d));
+    eprintln!("  constant torque   peak {:.3} N.m at {:.3} s", constant.0, constant.1);
+    eprintln!("  squirrel cage     peak {:.3} N.m at {:.3} s", cage.0, cage.1);
+    for b1 in [0.0, -3.0, -6.0] {
+        let mut p = Parameters { drive: DriveLaw::SlipRing, ..d };
+        p.motor.b1 = b1;
+        let r = peak_of(p);
+        eprintln!("  slip ring b1 = {b1:4} peak {:.3} N.m at {:.3} s, dynamic part -{:.1} %", r.0, r.1, 100.0 * (1.0 - r.2 / constant.2));
+        assert!(r.0 <= constant.0 + 1e-9, "the slip-ring torque never exceeds Mbd = M1");
+    }
+    let reduction = 1.0 - cage.2 / constant.2;
+    eprintln!("  squirrel cage cuts the dynamic part by {:.1} %", 100.0 * reduction);
+    // The paper reports roughly 30 %.
+    assert!((0.25..0.35).contains(&reduction), "reduction {reduction}");
+    // Eq. 67 with the exact 2-DOF omega and zeta: the damped constant-torque
+    // peak is M2 + e Ma (1 + exp(-pi zeta / sqrt(1 - zeta^2))).
+    let x = exact(&d);
+    let ema = x.e * (d.m1 - d.m2);
+    let eq67 = ema * (1.0 + (-std::f64::consts::PI * x.zeta / (1.0 - x.zeta * x.zeta).sqrt()).exp());
+    assert!((constant.2 - eq67).abs() < 1e-6, "Eq. 67: {eq67} vs {}", constant.2);
+
+    let mut brake = Parameters { load_case: LoadCase::BrakingAtFullSpeed, ..d };
+    brake.brake.law = BrakeLaw::Constant;
+    let constant_brake = peak_of(brake);
+    eprintln!("braking at full speed (paper Table 8):");
+    eprintln!("  NEN 6786 rule {:.3}, damped rule {:.3}", rules::nen(&brake), rules::damped(&brake));
+    eprintln!("  constant brake    peak {:.3} N.m at {:.3} s", constant_brake.0, constant_brake.1);
+    brake.brake.law = BrakeLaw::Smoothed;
+    let mut best = 0.0f64;
+    for c in [0.05, 0.1, 1.0, 10.0] {
+        brake.brake.c1 = c;
+        brake.brake.c2 = c;
+        let r = peak_of(brake);
+        let red = 1.0 - r.2 / constant_brake.2;
+        best = best.max(red);
+        eprintln!("  smoothed c = {c:5} peak {:.3} N.m at {:.3} s, dynamic part -{:.1} %", r.0, r.1, 100.0 * red);
+        assert!(r.0 <= constant_brake.0 + 1e-9, "a smoothed brake never beats the constant brake's peak");
+    }
+    // The paper reports at most about 14 %; its brake does not hold J1, ours
+    // does (MODEL.md §4), so with soft brakes the peak comes from the swing of
+    // J2 after the stop and the figures are not comparable: printed only.
+    eprintln!("  largest reduction of the braking peak's dynamic part: {:.1} %", 100.0 * best);
 }

@@ -1,0 +1,13 @@
+#!/usr/bin/env bash
+# All tests: the Rust suite (physics, stepper, FMI layer, importer tests via
+# the `fmi` crate) and the Python suite that drives the packed FMU via FMPy.
+# Installs what it needs first; exits non-zero on any failure.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+bash scripts/setup.sh
+echo "== packing the FMU"
+cargo build --locked -p packaging --release
+echo "== cargo test"
+cargo test --locked --workspace --release
+echo "== pytest (FMPy against target/fmu/MovableBridgePowertrain.fmu)"
+.venv/bin/python -m pytest -q tests/python
