@@ -2,6 +2,7 @@
 //! control and dense output, plus root finding on that dense output.
 //! It knows nothing of bridges: the model comes in through [`OdeSystem`].
 
+mod common;
 pub mod dopri5;
 pub mod roots;
 

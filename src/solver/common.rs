@@ -1,0 +1,254 @@
+//! Pieces shared by the Runge-Kutta pairs: stage arithmetic, the weighted
+//! norm, Hairer's PI controller and initial step guess.
+//!
+//! Everything here works on `SVector`s by value with index loops over
+//! `const N`, so it stays on the stack and the compiler can unroll it.
+
+use super::{OdeSystem, Stats, Tolerance};
+use nalgebra::SVector;
+
+/// `y + h * sum_j c[j] k[j]` in a single pass: chaining nalgebra operators
+/// would build one temporary per term.
+#[inline(always)]
+pub(crate) fn stage<const N: usize, const M: usize>(
+    y: &SVector<f64, N>,
+    h: f64,
+    c: [f64; M],
+    k: [&SVector<f64, N>; M],
+) -> SVector<f64, N> {
+    let mut out = *y;
+    for i in 0..N {
+        let mut s = 0.0;
+        for j in 0..M {
+            s += c[j] * k[j][i];
+        }
+        out[i] += h * s;
+    }
+    out
+}
+
+/// `sum_j c[j] k[j]`, for error estimates and dense-output coefficients.
+#[inline(always)]
+pub(crate) fn lin_comb<const N: usize, const M: usize>(
+    c: [f64; M],
+    k: [&SVector<f64, N>; M],
+) -> SVector<f64, N> {
+    let mut out = SVector::<f64, N>::zeros();
+    for i in 0..N {
+        let mut s = 0.0;
+        for j in 0..M {
+            s += c[j] * k[j][i];
+        }
+        out[i] = s;
+    }
+    out
+}
+
+#[inline(always)]
+pub(crate) fn all_finite<const N: usize>(v: &SVector<f64, N>) -> bool {
+    v.iter().all(|x| x.is_finite())
+}
+
+/// Below this |h| the step no longer changes t by more than a few ulps, so
+/// the controller has given up; `tiny` keeps the test meaningful at t = 0.
+#[inline(always)]
+pub(crate) fn step_underflows(t: f64, h: f64) -> bool {
+    // A NaN h counts as underflow too: there is no step to take.
+    h.is_nan() || h.abs() <= 16.0 * f64::EPSILON * t.abs().max(f64::MIN_POSITIVE)
+}
+
+/// `h_max` as given, except that nonsense (NaN, zero, negative) means
+/// "no bound" rather than a bound that would stall the stepper.
+#[inline]
+pub(crate) fn sanitize_h_max(h_max: f64) -> f64 {
+    if h_max > 0.0 {
+        h_max
+    } else {
+        f64::INFINITY
+    }
+}
+
+/// `(e_i / s_i)^2` with `s_i = abs_i + rel * max(|y_i|, |z_i|)`. A zero error
+/// on a zero scale (abs = 0 at y = 0) counts as zero: it is an exact step,
+/// not a NaN rejection. A NaN scale (garbage tolerance) stays NaN even for a
+/// zero error, so such a tolerance fails every step instead of passing some.
+#[inline(always)]
+fn scaled_sq<const N: usize>(tol: &Tolerance<N>, i: usize, e: f64, y: f64, z: f64) -> f64 {
+    let sk = tol.abs[i] + tol.rel * y.abs().max(z.abs());
+    if e == 0.0 && sk == 0.0 {
+        return 0.0;
+    }
+    let r = e / sk;
+    r * r
+}
+
+/// Sum over the steering components of `(e_i / s_i)^2`, and how many there were.
+#[inline(always)]
+pub(crate) fn sum_sq<const N: usize>(
+    tol: &Tolerance<N>,
+    e: &SVector<f64, N>,
+    y: &SVector<f64, N>,
+    z: &SVector<f64, N>,
+) -> (f64, usize) {
+    let mut s = 0.0;
+    let mut n = 0;
+    for i in 0..N {
+        if tol.in_norm[i] {
+            s += scaled_sq(tol, i, e[i], y[i], z[i]);
+            n += 1;
+        }
+    }
+    (s, n)
+}
+
+/// Root-mean-square of the scaled error over the steering components. With
+/// no steering component nothing can fail, so the norm is zero.
+#[inline(always)]
+pub(crate) fn rms<const N: usize>(
+    tol: &Tolerance<N>,
+    e: &SVector<f64, N>,
+    y: &SVector<f64, N>,
+    z: &SVector<f64, N>,
+) -> f64 {
+    let (s, n) = sum_sq(tol, e, y, z);
+    if n == 0 {
+        0.0
+    } else {
+        (s / n as f64).sqrt()
+    }
+}
+
+/// Parameters of Hairer's step-size controller (Solving ODE I, II.4, with
+/// the Lund/PI stabilisation of IV.2): h_new = h * safe / (err^expo1 / err_old^beta),
+/// clamped to [facmin, facmax].
+pub(crate) struct Controller {
+    pub beta: f64,
+    pub expo1: f64,
+    pub safe: f64,
+    pub facmin: f64,
+    pub facmax: f64,
+}
+
+/// Floor on the remembered error: an almost exact step must not make the
+/// I part explode (Hairer's FACOLD floor).
+pub(crate) const ERR_OLD_FLOOR: f64 = 1e-4;
+
+pub(crate) enum Verdict {
+    Accept { h_new: f64, err_old: f64 },
+    Reject { h_new: f64 },
+}
+
+impl Controller {
+    #[inline(always)]
+    pub fn judge(
+        &self,
+        err: f64,
+        err_old: f64,
+        h: f64,
+        h_max: f64,
+        last_rejected: bool,
+    ) -> Verdict {
+        let fac11 = err.powf(self.expo1);
+        if err <= 1.0 {
+            let fac = fac11 / err_old.powf(self.beta);
+            // f64::min/max return the non-NaN argument: a NaN factor lands on a bound.
+            let fac = (1.0 / self.facmax).max((1.0 / self.facmin).min(fac / self.safe));
+            let mut h_abs = (h / fac).abs().min(h_max);
+            if last_rejected {
+                // Just failed with a bigger step: growing again invites another failure.
+                h_abs = h_abs.min(h.abs());
+            }
+            Verdict::Accept {
+                h_new: h_abs.copysign(h),
+                err_old: err.max(ERR_OLD_FLOOR),
+            }
+        } else {
+            // No PI memory on rejection: shrink on the current error alone.
+            // A NaN err (garbage tolerance) shrinks by the full facmin, so the
+            // retries end in StepSizeUnderflow instead of looping.
+            let fac = (1.0 / self.facmin).min(fac11 / self.safe);
+            let fac = if fac.is_nan() { 1.0 / self.facmin } else { fac };
+            Verdict::Reject { h_new: h / fac }
+        }
+    }
+}
+
+/// Hairer's initial step guess (HINIT, Solving ODE I, II.4): make an Euler
+/// step small against y, then balance h^order against the larger of |f| and
+/// an estimate of |y''|. Costs one rhs evaluation, counted in `stats`.
+/// Never returns NaN, zero or anything above `h_max`.
+#[allow(clippy::too_many_arguments)] // mirrors HINIT's argument list; private
+pub(crate) fn hinit<const N: usize>(
+    sys: &impl OdeSystem<N>,
+    tol: &Tolerance<N>,
+    t: f64,
+    y: &SVector<f64, N>,
+    f0: &SVector<f64, N>,
+    order: i32,
+    h_max: f64,
+    stats: &mut Stats,
+) -> f64 {
+    let (dnf, n) = sum_sq(tol, f0, y, y);
+    let (dny, _) = sum_sq(tol, y, y, y);
+    let n = (n.max(1)) as f64;
+    let (dnf, dny) = (dnf / n, dny / n);
+    let mut h = if dnf <= 1e-10 || dny <= 1e-10 {
+        1e-6
+    } else {
+        (dny / dnf).sqrt() * 0.01
+    };
+    h = h.min(h_max);
+    if h.is_nan() || h <= 0.0 {
+        h = 1e-6_f64.min(h_max);
+    }
+    let y1 = stage(y, h, [1.0], [f0]);
+    stats.rhs_evals += 1;
+    let f1 = sys.rhs(t + h, &y1);
+    let (d2, _) = sum_sq(tol, &(f1 - f0), y, y);
+    let der2 = (d2 / n).sqrt() / h;
+    // max/min ignore a NaN argument: a failing probe falls back to the other terms.
+    let der12 = der2.abs().max(dnf.sqrt());
+    let h1 = if der12 <= 1e-15 {
+        1e-6_f64.max(h * 1e-3)
+    } else {
+        (0.01 / der12).powf(1.0 / order as f64)
+    };
+    let h = (100.0 * h).min(h1).min(h_max);
+    if h > 0.0 && h.is_finite() {
+        h
+    } else {
+        1e-6_f64.min(h_max)
+    }
+}
+
+/// Value and time derivative of Hairer's nested continuous-output form
+/// `r0 + th (r1 + (1-th) (r2 + th (r3 + (1-th) (...))))`, evaluated from the
+/// inside out; `coef(k)` yields r_k. Shared by the 5- and 8-term interpolants.
+#[inline(always)]
+pub(crate) fn nested_eval<const K: usize>(coef: impl Fn(usize) -> f64, th: f64) -> f64 {
+    let th1 = 1.0 - th;
+    let mut v = coef(K - 1);
+    let mut k = K - 1;
+    while k > 0 {
+        k -= 1;
+        let w = if k & 1 == 0 { th } else { th1 };
+        v = coef(k) + w * v;
+    }
+    v
+}
+
+/// d/dth of [`nested_eval`] (divide by h for d/dt).
+#[inline(always)]
+pub(crate) fn nested_deriv<const K: usize>(coef: impl Fn(usize) -> f64, th: f64) -> f64 {
+    let th1 = 1.0 - th;
+    let mut v = coef(K - 1);
+    let mut dv = 0.0;
+    let mut k = K - 1;
+    while k > 0 {
+        k -= 1;
+        let (w, dw) = if k & 1 == 0 { (th, 1.0) } else { (th1, -1.0) };
+        dv = dw * v + w * dv;
+        v = coef(k) + w * v;
+    }
+    dv
+}
