@@ -3,11 +3,122 @@
 //! It knows nothing of bridges: the model comes in through [`OdeSystem`].
 
 mod common;
+pub mod dop853;
 pub mod dopri5;
 pub mod roots;
 
+pub use dop853::{Dense853, Dop853};
 pub use dopri5::{DenseStep, Dopri5, StepError};
 pub use nalgebra::SVector;
+
+/// One accepted step's continuous output, whichever pair produced it, so that
+/// event location and peak search can be written once. Plain data.
+pub trait DenseOutput<const N: usize>: Copy {
+    fn t0(&self) -> f64;
+    fn t1(&self) -> f64;
+    /// The interpolant at `t` (meant for t in [t0, t1]).
+    fn eval(&self, t: f64) -> SVector<f64, N>;
+    /// One component at `t` without building the vector; NaN for i >= N.
+    fn eval_component(&self, i: usize, t: f64) -> f64;
+    /// d/dt of one component of the interpolant; NaN for i >= N.
+    fn eval_derivative_component(&self, i: usize, t: f64) -> f64;
+}
+
+/// The common shape of the steppers, for code (and tests) that should not
+/// care which pair runs. The pub fields of each stepper stay the primary API;
+/// this only names what both have.
+pub trait Stepper<const N: usize>: Copy {
+    type Dense: DenseOutput<N>;
+    /// See [`Dopri5::restart`].
+    fn restart(
+        tol: Tolerance<N>,
+        sys: &impl OdeSystem<N>,
+        t: f64,
+        y: SVector<f64, N>,
+        h_max: f64,
+        h_hint: Option<f64>,
+        stats: Stats,
+    ) -> Self;
+    /// See [`Dopri5::step`].
+    fn step(&mut self, sys: &impl OdeSystem<N>) -> Result<Self::Dense, StepError>;
+    fn t(&self) -> f64;
+    fn y(&self) -> SVector<f64, N>;
+    /// The next trial step.
+    fn h(&self) -> f64;
+    /// Override the next trial step (e.g. to land on a communication point).
+    fn set_h(&mut self, h: f64);
+    fn stats(&self) -> Stats;
+}
+
+macro_rules! impl_dense_and_stepper {
+    ($dense:ident, $stepper:ident) => {
+        impl<const N: usize> DenseOutput<N> for $dense<N> {
+            #[inline]
+            fn t0(&self) -> f64 {
+                self.t0
+            }
+            #[inline]
+            fn t1(&self) -> f64 {
+                $dense::t1(self)
+            }
+            #[inline]
+            fn eval(&self, t: f64) -> SVector<f64, N> {
+                $dense::eval(self, t)
+            }
+            #[inline]
+            fn eval_component(&self, i: usize, t: f64) -> f64 {
+                $dense::eval_component(self, i, t)
+            }
+            #[inline]
+            fn eval_derivative_component(&self, i: usize, t: f64) -> f64 {
+                $dense::eval_derivative_component(self, i, t)
+            }
+        }
+
+        impl<const N: usize> Stepper<N> for $stepper<N> {
+            type Dense = $dense<N>;
+            #[inline]
+            fn restart(
+                tol: Tolerance<N>,
+                sys: &impl OdeSystem<N>,
+                t: f64,
+                y: SVector<f64, N>,
+                h_max: f64,
+                h_hint: Option<f64>,
+                stats: Stats,
+            ) -> Self {
+                $stepper::restart(tol, sys, t, y, h_max, h_hint, stats)
+            }
+            #[inline]
+            fn step(&mut self, sys: &impl OdeSystem<N>) -> Result<Self::Dense, StepError> {
+                $stepper::step(self, sys)
+            }
+            #[inline]
+            fn t(&self) -> f64 {
+                self.t
+            }
+            #[inline]
+            fn y(&self) -> SVector<f64, N> {
+                self.y
+            }
+            #[inline]
+            fn h(&self) -> f64 {
+                self.h
+            }
+            #[inline]
+            fn set_h(&mut self, h: f64) {
+                self.h = h;
+            }
+            #[inline]
+            fn stats(&self) -> Stats {
+                self.stats
+            }
+        }
+    };
+}
+
+impl_dense_and_stepper!(DenseStep, Dopri5);
+impl_dense_and_stepper!(Dense853, Dop853);
 
 /// A smooth right-hand side `y' = f(t, y)` (one mode of a hybrid model).
 pub trait OdeSystem<const N: usize> {
