@@ -4,7 +4,10 @@
 
 use crate::model::params::Parameters;
 use crate::model::powertrain::{Loads, Powertrain, State, Switch, Transition, N, THETA};
-use crate::solver::{roots::{bracketed_root, root_bracket}, DenseStep, Dopri5, OdeSystem, Stats, StepError, Tolerance};
+use crate::solver::{
+    roots::{bracketed_root, root_bracket},
+    Dense853, DenseOutput, DenseStep, Dop853, Dopri5, OdeSystem, Stats, StepError, Stepper, Tolerance,
+};
 use nalgebra::SVector;
 use std::fmt;
 
@@ -148,17 +151,17 @@ const MAX_CANDIDATES: usize = 8;
 /// The step under way: its dense output, valid up to `end` (an event, or the
 /// step's end), and the twist extrema inside it, located once.
 #[derive(Clone, Copy, Debug, PartialEq)]
-struct Segment {
-    dense: DenseStep<N>,
+struct Segment<D> {
+    dense: D,
     end: f64,
     pending: Option<Switch>,
     candidates: [(f64, f64); MAX_CANDIDATES],
     n_candidates: usize,
 }
 
-/// One run. Plain data: `clone()` is a complete snapshot.
+/// A run with one particular Runge-Kutta pair.
 #[derive(Clone, Debug)]
-pub struct Simulation {
+struct Run<S: Stepper<N>> {
     params: Parameters,
     pt: Powertrain,
     /// The relative tolerance asked for (clamped), and what the stepper uses.
@@ -169,9 +172,9 @@ pub struct Simulation {
     t: f64,
     y: State,
     inputs: Inputs,
-    stepper: Dopri5<N>,
+    stepper: S,
     /// The step that reaches past `t`, if one was taken.
-    seg: Option<Segment>,
+    seg: Option<Segment<S::Dense>>,
     peak: f64,
     peak_time: f64,
     /// Energy lost in inelastic landings [J].
@@ -180,19 +183,33 @@ pub struct Simulation {
     queued: [Option<Event>; SETTLE_LIMIT + 1],
 }
 
-/// The twist component of a DOPRI5 step as a polynomial in the step fraction:
-/// y(s) = c0 + c1 s + c2 s^2 + c3 s^3 + c4 s^4 (Hairer's contd5, expanded).
-fn twist_poly(d: &DenseStep<N>) -> [f64; 5] {
-    let (a, b, c, dd, e) = (d.r[0][THETA], d.r[1][THETA], d.r[2][THETA], d.r[3][THETA], d.r[4][THETA]);
-    [a, b + c, dd + e - c, -(dd + 2.0 * e), e]
+/// The pair is chosen by the tolerance: DOP853 where it needs fewer
+/// right-hand-side evaluations for the same accuracy.
+#[derive(Clone, Debug)]
+enum Engine {
+    Dopri5(Box<Run<Dopri5<N>>>),
+    Dop853(Box<Run<Dop853<N>>>),
 }
 
-fn poly_value(p: &[f64; 5], s: f64) -> f64 {
-    p[0] + s * (p[1] + s * (p[2] + s * (p[3] + s * p[4])))
+/// One run. Plain data: `clone()` is a complete snapshot.
+#[derive(Clone, Debug)]
+pub struct Simulation {
+    engine: Engine,
 }
 
-fn poly_slope(p: &[f64; 5], s: f64) -> f64 {
-    p[1] + s * (2.0 * p[2] + s * (3.0 * p[3] + s * 4.0 * p[4]))
+macro_rules! with_run {
+    ($self:expr, $r:ident => $body:expr) => {
+        match &$self.engine {
+            Engine::Dopri5($r) => $body,
+            Engine::Dop853($r) => $body,
+        }
+    };
+    (mut $self:expr, $r:ident => $body:expr) => {
+        match &mut $self.engine {
+            Engine::Dopri5($r) => $body,
+            Engine::Dop853($r) => $body,
+        }
+    };
 }
 
 impl Simulation {
@@ -203,6 +220,8 @@ impl Simulation {
     pub const TOLERANCE_RANGE: (f64, f64) = (1e-12, 1e-2);
     /// Local error target of the stepper, relative to the requested tolerance.
     pub const LOCAL_TOLERANCE_FACTOR: f64 = 0.1;
+    /// At and below this relative tolerance the 8th-order pair is used.
+    pub const HIGH_ORDER_BELOW: f64 = 1e-7;
 
     /// Validates the parameters and sets up the load case at `start_time`.
     pub fn new(
@@ -211,12 +230,90 @@ impl Simulation {
         rel_tol: Option<f64>,
         inputs: Inputs,
     ) -> Result<Self, crate::ParamError> {
-        let loads = Loads { drive_torque: inputs.drive_torque, load_torque: inputs.load_torque };
-        let (pt, y) = Powertrain::new(&params, loads)?;
         let rel = rel_tol
             .filter(|r| r.is_finite() && *r > 0.0)
             .unwrap_or(Self::DEFAULT_TOLERANCE)
             .clamp(Self::TOLERANCE_RANGE.0, Self::TOLERANCE_RANGE.1);
+        let engine = if rel <= Self::HIGH_ORDER_BELOW {
+            Engine::Dop853(Box::new(Run::new(params, start_time, rel, inputs)?))
+        } else {
+            Engine::Dopri5(Box::new(Run::new(params, start_time, rel, inputs)?))
+        };
+        Ok(Simulation { engine })
+    }
+
+    pub fn params(&self) -> &Parameters {
+        with_run!(self, r => &r.params)
+    }
+    pub fn time(&self) -> f64 {
+        with_run!(self, r => r.t)
+    }
+    pub fn inputs(&self) -> Inputs {
+        with_run!(self, r => r.inputs)
+    }
+    /// The relative tolerance in use (after clamping).
+    pub fn tolerance(&self) -> f64 {
+        with_run!(self, r => r.rel_tol)
+    }
+    /// The Runge-Kutta pair in use.
+    pub fn method(&self) -> &'static str {
+        match self.engine {
+            Engine::Dopri5(_) => "DOPRI5",
+            Engine::Dop853(_) => "DOP853",
+        }
+    }
+    /// The powertrain with its current modes (for tests and diagnostics).
+    pub fn powertrain(&self) -> &Powertrain {
+        with_run!(self, r => &r.pt)
+    }
+    /// The state at the current time (see `model::powertrain` for the layout).
+    pub fn state(&self) -> &State {
+        with_run!(self, r => &r.y)
+    }
+    /// Energy lost in inelastic landings of the deck so far [J].
+    pub fn impact_energy(&self) -> f64 {
+        with_run!(self, r => r.impact_energy)
+    }
+    /// New input values, effective from the current time (finite values only).
+    /// Unchanged values keep the step under way, so that a run does not depend
+    /// on how often the importer repeats its inputs.
+    pub fn set_inputs(&mut self, inputs: Inputs) {
+        with_run!(mut self, r => r.set_inputs(inputs))
+    }
+    /// Integrate to exactly `t_end`, reporting events as they are located.
+    /// On error the run stays consistent at `err.time()`.
+    pub fn advance(&mut self, t_end: f64, on_event: &mut dyn FnMut(&Event)) -> Result<(), SimError> {
+        with_run!(mut self, r => r.advance(t_end, on_event))
+    }
+    pub fn outputs(&self) -> Outputs {
+        with_run!(self, r => r.outputs())
+    }
+    /// Work done so far (for benchmarks).
+    pub fn stats(&self) -> Stats {
+        with_run!(self, r => r.stepper.stats())
+    }
+    /// The complete state as bytes: tag, version, length, then the data.
+    pub fn serialize(&self, out: &mut Vec<u8>) {
+        with_run!(self, r => snapshot::write(r, out))
+    }
+    /// Size in bytes of what `serialize` writes.
+    pub fn serialized_size(&self) -> usize {
+        with_run!(self, r => snapshot::size(r))
+    }
+    /// Restores a state written by `serialize`; refuses other parameters.
+    pub fn deserialize(bytes: &[u8], expected: &Parameters) -> Result<Self, StateError> {
+        let rel = snapshot::peek_tolerance(bytes, expected)?;
+        let mut sim = Simulation::new(*expected, 0.0, Some(rel), Inputs::default())
+            .map_err(|_| StateError::Corrupt { what: "parameters are invalid" })?;
+        with_run!(mut sim, r => snapshot::read(bytes, r))?;
+        Ok(sim)
+    }
+}
+
+impl<S: Stepper<N>> Run<S> {
+    fn new(params: Parameters, start_time: f64, rel: f64, inputs: Inputs) -> Result<Self, crate::ParamError> {
+        let loads = Loads { drive_torque: inputs.drive_torque, load_torque: inputs.load_torque };
+        let (pt, y) = Powertrain::new(&params, loads)?;
         let d = crate::rules::derived(&params);
         // Characteristic magnitudes: the error of a component is measured
         // against at least these, so that a state passing through zero does
@@ -227,13 +324,13 @@ impl Simulation {
         let scale = SVector::<f64, N>::from([twist, twist.max(1.0), twist * d.omega, speed, 0.0, 0.0, 0.0, 0.0]);
         // The stepper aims at a tenth of the requested tolerance per step, so
         // that the error accumulated over a run of ten periods stays within it.
-        let local = rel * Self::LOCAL_TOLERANCE_FACTOR;
+        let local = rel * Simulation::LOCAL_TOLERANCE_FACTOR;
         let tol = Tolerance { rel: local, abs: scale * local, in_norm: [true, true, true, true, false, false, false, false] };
         // At most an eighth of the natural period per step: the switching
         // functions and the twist extrema are sampled inside each step.
         let h_max = std::f64::consts::TAU / d.omega / 8.0;
-        let stepper = Dopri5::restart(tol, &ModeRhs(&pt), start_time, y, h_max, None, Stats::default());
-        let mut sim = Simulation {
+        let stepper = S::restart(tol, &ModeRhs(&pt), start_time, y, h_max, None, Stats::default());
+        let mut run = Run {
             params,
             pt,
             rel_tol: rel,
@@ -249,39 +346,13 @@ impl Simulation {
             impact_energy: 0.0,
             queued: [None; SETTLE_LIMIT + 1],
         };
-        sim.peak = (sim.pt.shaft.k * y[THETA]).abs();
+        run.peak = (run.pt.shaft.k * y[THETA]).abs();
         if params.load_case == crate::LoadCase::BrakingAtFullSpeed || inputs.emergency_stop {
-            sim.pt.apply_emergency_stop(&sim.y);
-            sim.queue(Event::EmergencyStop { t: start_time });
+            run.pt.apply_emergency_stop(&run.y);
+            run.queue(Event::EmergencyStop { t: start_time });
         }
-        sim.settle_and_restart(None);
-        Ok(sim)
-    }
-
-    pub fn params(&self) -> &Parameters {
-        &self.params
-    }
-    pub fn time(&self) -> f64 {
-        self.t
-    }
-    pub fn inputs(&self) -> Inputs {
-        self.inputs
-    }
-    /// The relative tolerance in use (after clamping).
-    pub fn tolerance(&self) -> f64 {
-        self.rel_tol
-    }
-    /// The powertrain with its current modes (for tests and diagnostics).
-    pub fn powertrain(&self) -> &Powertrain {
-        &self.pt
-    }
-    /// The state at the current time (see `model::powertrain` for the layout).
-    pub fn state(&self) -> &State {
-        &self.y
-    }
-    /// Energy lost in inelastic landings of the deck so far [J].
-    pub fn impact_energy(&self) -> f64 {
-        self.impact_energy
+        run.settle_and_restart(None);
+        Ok(run)
     }
 
     fn queue(&mut self, e: Event) {
@@ -298,10 +369,7 @@ impl Simulation {
         }
     }
 
-    /// New input values, effective from the current time (finite values only).
-    /// Unchanged values keep the step under way, so that a run does not depend
-    /// on how often the importer repeats its inputs.
-    pub fn set_inputs(&mut self, inputs: Inputs) {
+    fn set_inputs(&mut self, inputs: Inputs) {
         let old = self.inputs;
         self.inputs = inputs;
         let stop_now = inputs.emergency_stop && !self.pt.modes.emergency_stop;
@@ -316,7 +384,7 @@ impl Simulation {
             self.pt.apply_emergency_stop(&self.y);
             self.queue(Event::EmergencyStop { t: self.t });
         }
-        let hint = Some(self.stepper.h);
+        let hint = Some(self.stepper.h());
         self.settle_and_restart(hint);
     }
 
@@ -331,7 +399,8 @@ impl Simulation {
             }
         }
         self.seg = None;
-        self.stepper = Dopri5::restart(self.tol, &ModeRhs(&self.pt), self.t, self.y, self.h_max, h_hint, self.stepper.stats);
+        let stats = self.stepper.stats();
+        self.stepper = S::restart(self.tol, &ModeRhs(&self.pt), self.t, self.y, self.h_max, h_hint, stats);
     }
 
     fn apply(&mut self, s: Switch) {
@@ -349,9 +418,7 @@ impl Simulation {
         }
     }
 
-    /// Integrate to exactly `t_end`, reporting events as they are located.
-    /// On error the run stays consistent at `err.time()`.
-    pub fn advance(&mut self, t_end: f64, on_event: &mut dyn FnMut(&Event)) -> Result<(), SimError> {
+    fn advance(&mut self, t_end: f64, on_event: &mut dyn FnMut(&Event)) -> Result<(), SimError> {
         self.flush_queue(on_event);
         if !t_end.is_finite() {
             return Err(SimError::NonFinite { t: self.t });
@@ -376,14 +443,14 @@ impl Simulation {
                 self.y = y;
                 break;
             }
-            let y = if seg.pending.is_none() && seg.end == self.stepper.t { self.stepper.y } else { seg.dense.eval(seg.end) };
+            let y = if seg.pending.is_none() && seg.end == self.stepper.t() { self.stepper.y() } else { seg.dense.eval(seg.end) };
             self.commit(&seg, seg.end, &y);
             self.t = seg.end;
             self.y = y;
             self.seg = None;
             if let Some(s) = seg.pending {
                 self.apply(s);
-                let hint = Some(self.stepper.h);
+                let hint = Some(self.stepper.h());
                 self.settle_and_restart(hint);
                 self.flush_queue(on_event);
             }
@@ -400,25 +467,25 @@ impl Simulation {
         };
         let (end, pending) = self.locate_event(&dense);
         let mut seg = Segment { dense, end, pending, candidates: [(0.0, 0.0); MAX_CANDIDATES], n_candidates: 0 };
-        self.locate_twist_extrema(&mut seg);
+        Self::locate_twist_extrema(self.pt.shaft.k, &mut seg);
         self.seg = Some(seg);
         Ok(())
     }
 
     /// The earliest switching function that turns negative inside the step.
-    fn locate_event(&self, dense: &DenseStep<N>) -> (f64, Option<Switch>) {
-        let (t0, t1) = (dense.t0, dense.t1());
+    fn locate_event(&self, dense: &S::Dense) -> (f64, Option<Switch>) {
+        let (t0, t1) = (dense.t0(), dense.t1());
         let mut first: Option<(f64, Switch)> = None;
         for s in self.pt.switches().iter() {
             let g = |t: f64| self.pt.switch_value(s, &dense.eval(t));
-            let g0 = self.pt.switch_value(s, &self.y_at(dense, t0));
+            // At the start of a step the state is the exact restart point.
+            let g0 = self.pt.switch_value(s, &self.y);
             if !(g0 >= 0.0) {
                 // Chattering at this very instant: let this step pass.
                 continue;
             }
             let (mut ta, mut ga) = (t0, g0);
-            for frac in [0.5, 1.0] {
-                let tb = if frac == 1.0 { t1 } else { t0 + frac * dense.h };
+            for tb in [t0 + 0.5 * (t1 - t0), t1] {
                 if first.is_some_and(|(tf, _)| tf <= ta) {
                     break;
                 }
@@ -441,42 +508,31 @@ impl Simulation {
         }
     }
 
-    /// State at the start of a step: the exact restart point, not the interpolant.
-    fn y_at(&self, dense: &DenseStep<N>, t: f64) -> State {
-        if t == self.t { self.y } else { dense.eval(t) }
-    }
-
     /// Where the twist has an extremum inside the segment: roots of the slope
     /// of its own interpolant, so that no sample between them can exceed it.
-    fn locate_twist_extrema(&self, seg: &mut Segment) {
-        let p = twist_poly(&seg.dense);
-        let h = seg.dense.h;
-        let s_end = if seg.end >= seg.dense.t1() { 1.0 } else { ((seg.end - seg.dense.t0) / h).clamp(0.0, 1.0) };
-        let k = self.pt.shaft.k;
-        let push = |seg: &mut Segment, s: f64| {
-            if seg.n_candidates < MAX_CANDIDATES {
-                seg.candidates[seg.n_candidates] = (seg.dense.t0 + s * h, (k * poly_value(&p, s)).abs());
+    fn locate_twist_extrema(k: f64, seg: &mut Segment<S::Dense>) {
+        let d = seg.dense;
+        let (t0, end) = (d.t0(), seg.end);
+        let slope = |t: f64| d.eval_derivative_component(THETA, t);
+        let (mut ta, mut da) = (t0, slope(t0));
+        let width = d.t1() - t0;
+        for j in 1..=4 {
+            let tb = if j == 4 { d.t1() } else { t0 + 0.25 * j as f64 * width }.min(end);
+            let db = slope(tb);
+            if ((da > 0.0 && db <= 0.0) || (da < 0.0 && db >= 0.0)) && seg.n_candidates < MAX_CANDIDATES {
+                let t = bracketed_root(slope, ta, tb, da, db);
+                seg.candidates[seg.n_candidates] = (t, (k * d.eval_component(THETA, t)).abs());
                 seg.n_candidates += 1;
             }
-        };
-        let mut sa = 0.0;
-        let mut da = poly_slope(&p, 0.0);
-        for j in 1..=4 {
-            let sb = (j as f64 * 0.25).min(s_end);
-            let db = poly_slope(&p, sb);
-            if (da > 0.0 && db <= 0.0) || (da < 0.0 && db >= 0.0) {
-                let s = bracketed_root(|s| poly_slope(&p, s), sa, sb, da, db);
-                push(seg, s);
-            }
-            if sb >= s_end {
+            if tb >= end {
                 break;
             }
-            (sa, da) = (sb, db);
+            (ta, da) = (tb, db);
         }
     }
 
     /// Fold the segment's extrema up to `t_c`, and the value at `t_c`, into the peak.
-    fn commit(&mut self, seg: &Segment, t_c: f64, y_c: &State) {
+    fn commit(&mut self, seg: &Segment<S::Dense>, t_c: f64, y_c: &State) {
         for &(t, v) in &seg.candidates[..seg.n_candidates] {
             if t > self.t && t <= t_c && v > self.peak {
                 self.peak = v;
@@ -490,39 +546,24 @@ impl Simulation {
         }
     }
 
-    pub fn outputs(&self) -> Outputs {
+    fn outputs(&self) -> Outputs {
+        use crate::model::powertrain::{BrakeMode, DeckMode, PHI2, W2};
         let y = &self.y;
         let pt = &self.pt;
-        let w1 = Powertrain::w1(y);
         Outputs {
-            phi1: y[THETA] + y[crate::model::powertrain::PHI2],
-            phi2: y[crate::model::powertrain::PHI2],
-            w1,
-            w2: y[crate::model::powertrain::W2],
+            phi1: y[THETA] + y[PHI2],
+            phi2: y[PHI2],
+            w1: Powertrain::w1(y),
+            w2: y[W2],
             spring_torque: pt.shaft.k * y[THETA],
             shaft_torque: pt.shaft_torque(y),
             motor_torque: pt.motor_torque(y),
             brake_torque: pt.brake_torque(y),
             peak_spring_torque: self.peak,
             peak_time: self.peak_time,
-            brake_held: pt.modes.brake == crate::model::powertrain::BrakeMode::Stuck,
-            on_supports: pt.modes.deck == crate::model::powertrain::DeckMode::OnSupports,
+            brake_held: pt.modes.brake == BrakeMode::Stuck,
+            on_supports: pt.modes.deck == DeckMode::OnSupports,
         }
-    }
-
-    /// Work done so far (for benchmarks).
-    pub fn stats(&self) -> Stats {
-        self.stepper.stats
-    }
-
-    /// The complete state as bytes: tag, version, length, then the data.
-    pub fn serialize(&self, out: &mut Vec<u8>) {
-        crate::simulation::snapshot::write(self, out)
-    }
-
-    /// Restores a state written by `serialize`; refuses other parameters.
-    pub fn deserialize(bytes: &[u8], expected: &Parameters) -> Result<Self, StateError> {
-        crate::simulation::snapshot::read(bytes, expected)
     }
 }
 
@@ -550,7 +591,7 @@ mod snapshot {
     ];
     const BRAKE_MODES: [BrakeMode; 4] = [BrakeMode::Released, BrakeMode::Forward, BrakeMode::Backward, BrakeMode::Stuck];
 
-    struct Words<'a>(&'a mut Vec<u8>);
+    pub(super) struct Words<'a>(&'a mut Vec<u8>);
     impl Words<'_> {
         fn f(&mut self, x: f64) {
             self.0.extend_from_slice(&x.to_le_bytes());
@@ -563,11 +604,132 @@ mod snapshot {
         }
     }
 
+    pub(super) struct Reader<'a> {
+        words: std::slice::ChunksExact<'a, u8>,
+    }
+    impl Reader<'_> {
+        fn f(&mut self) -> Result<f64, StateError> {
+            let c = self.words.next().ok_or(StateError::Corrupt { what: "data ends early" })?;
+            let mut b = [0u8; 8];
+            b.copy_from_slice(c);
+            Ok(f64::from_le_bytes(b))
+        }
+        fn finite(&mut self, what: &'static str) -> Result<f64, StateError> {
+            let x = self.f()?;
+            if x.is_finite() { Ok(x) } else { Err(StateError::Corrupt { what }) }
+        }
+        fn b(&mut self, what: &'static str) -> Result<bool, StateError> {
+            match self.f()? {
+                x if x == 0.0 => Ok(false),
+                x if x == 1.0 => Ok(true),
+                _ => Err(StateError::Corrupt { what }),
+            }
+        }
+        fn count(&mut self, max: f64, what: &'static str) -> Result<u64, StateError> {
+            let x = self.f()?;
+            if x >= 0.0 && x <= max && x.fract() == 0.0 { Ok(x as u64) } else { Err(StateError::Corrupt { what }) }
+        }
+        fn v(&mut self, what: &'static str) -> Result<State, StateError> {
+            let mut v = State::zeros();
+            for x in v.iter_mut() {
+                *x = self.finite(what)?;
+            }
+            Ok(v)
+        }
+    }
+
+    /// The stepper's and its dense output's fields, for either pair.
+    pub(super) trait Persist: Sized {
+        /// 5 for DOPRI5, 8 for DOP853: recorded so a state is read back with its pair.
+        const ORDER: f64;
+        fn put(&self, w: &mut Words);
+        fn get(&mut self, r: &mut Reader) -> Result<(), StateError>;
+    }
+
+    macro_rules! persist_pair {
+        ($stepper:ident, $dense:ident, $order:expr) => {
+            impl Persist for $stepper<N> {
+                const ORDER: f64 = $order;
+                fn put(&self, w: &mut Words) {
+                    w.f(self.t);
+                    w.v(&self.y);
+                    w.v(&self.f);
+                    w.f(self.h);
+                    w.f(self.err_old);
+                    w.b(self.last_rejected);
+                    w.f(self.stats.rhs_evals as f64);
+                    w.f(self.stats.accepted as f64);
+                    w.f(self.stats.rejected as f64);
+                }
+                fn get(&mut self, r: &mut Reader) -> Result<(), StateError> {
+                    self.t = r.finite("stepper time")?;
+                    self.y = r.v("stepper state")?;
+                    self.f = r.v("stepper derivative")?;
+                    self.h = r.finite("step size")?;
+                    self.err_old = r.finite("error memory")?;
+                    self.last_rejected = r.b("rejection flag")?;
+                    let max = 2f64.powi(53);
+                    self.stats.rhs_evals = r.count(max, "statistics")?;
+                    self.stats.accepted = r.count(max, "statistics")?;
+                    self.stats.rejected = r.count(max, "statistics")?;
+                    if !(self.h > 0.0) {
+                        return Err(StateError::Corrupt { what: "step size" });
+                    }
+                    Ok(())
+                }
+            }
+            impl Persist for $dense<N> {
+                const ORDER: f64 = $order;
+                fn put(&self, w: &mut Words) {
+                    w.f(self.t0);
+                    w.f(self.h);
+                    self.r.iter().for_each(|r| w.v(r));
+                }
+                fn get(&mut self, r: &mut Reader) -> Result<(), StateError> {
+                    self.t0 = r.finite("step start")?;
+                    self.h = r.finite("step size")?;
+                    for v in self.r.iter_mut() {
+                        *v = r.v("dense output")?;
+                    }
+                    Ok(())
+                }
+            }
+        };
+    }
+    /// An empty dense output to read into.
+    pub(super) trait Blank {
+        fn blank() -> Self;
+    }
+    impl Blank for DenseStep<N> {
+        fn blank() -> Self {
+            DenseStep { t0: 0.0, h: 0.0, r: [State::zeros(); 5] }
+        }
+    }
+    impl Blank for Dense853<N> {
+        fn blank() -> Self {
+            Dense853 { t0: 0.0, h: 0.0, r: [State::zeros(); 8] }
+        }
+    }
+    persist_pair!(Dopri5, DenseStep, 5.0);
+    persist_pair!(Dop853, Dense853, 8.0);
+
     fn index_of<T: PartialEq>(all: &[T], x: &T) -> f64 {
         all.iter().position(|a| a == x).unwrap_or(0) as f64
     }
 
-    pub(super) fn write(s: &Simulation, out: &mut Vec<u8>) {
+    pub(super) fn size<S: Stepper<N> + Persist>(run: &Run<S>) -> usize
+    where
+        S::Dense: Persist,
+    {
+        let mut v = Vec::new();
+        write(run, &mut v);
+        v.len()
+    }
+
+    pub(super) fn write<S: Stepper<N> + Persist>(s: &Run<S>, out: &mut Vec<u8>)
+    where
+        S::Dense: Persist,
+    {
         let start = out.len();
         out.extend_from_slice(TAG);
         out.extend_from_slice(&VERSION.to_le_bytes());
@@ -577,6 +739,7 @@ mod snapshot {
             w.f(v);
         }
         w.f(s.rel_tol);
+        w.f(S::ORDER);
         w.f(s.t);
         w.v(&s.y);
         w.b(s.inputs.emergency_stop);
@@ -597,96 +760,73 @@ mod snapshot {
         };
         w.f(kind);
         w.f(n);
-        let st = &s.stepper;
-        w.f(st.t);
-        w.v(&st.y);
-        w.v(&st.f);
-        w.f(st.h);
-        w.f(st.err_old);
-        w.b(st.last_rejected);
-        w.f(st.stats.rhs_evals as f64);
-        w.f(st.stats.accepted as f64);
-        w.f(st.stats.rejected as f64);
+        s.stepper.put(&mut w);
         w.b(s.seg.is_some());
-        let seg = s.seg.unwrap_or(Segment {
-            dense: DenseStep { t0: 0.0, h: 0.0, r: [State::zeros(); 5] },
-            end: 0.0,
-            pending: None,
-            candidates: [(0.0, 0.0); MAX_CANDIDATES],
-            n_candidates: 0,
-        });
-        w.f(seg.dense.t0);
-        w.f(seg.dense.h);
-        for r in &seg.dense.r {
-            w.v(r);
-        }
-        w.f(seg.end);
-        w.f(seg.pending.map_or(0.0, |p| 1.0 + index_of(&SWITCHES, &p)));
-        w.f(seg.n_candidates as f64);
-        for (t, v) in seg.candidates {
-            w.f(t);
-            w.f(v);
+        if let Some(seg) = &s.seg {
+            seg.dense.put(&mut w);
+            w.f(seg.end);
+            w.f(seg.pending.map_or(0.0, |p| 1.0 + index_of(&SWITCHES, &p)));
+            w.f(seg.n_candidates as f64);
+            for (t, v) in seg.candidates {
+                w.f(t);
+                w.f(v);
+            }
         }
         let len = (out.len() - start) as u64;
         out[start + 8..start + 16].copy_from_slice(&len.to_le_bytes());
     }
 
-    struct Reader<'a> {
-        words: std::slice::ChunksExact<'a, u8>,
-    }
-    impl Reader<'_> {
-        fn f(&mut self) -> Result<f64, StateError> {
-            let c = self.words.next().ok_or(StateError::Corrupt { what: "data ends early" })?;
-            Ok(f64::from_le_bytes(c.try_into().map_err(|_| StateError::Corrupt { what: "data ends early" })?))
-        }
-        fn finite(&mut self, what: &'static str) -> Result<f64, StateError> {
-            let x = self.f()?;
-            if x.is_finite() { Ok(x) } else { Err(StateError::Corrupt { what }) }
-        }
-        fn b(&mut self, what: &'static str) -> Result<bool, StateError> {
-            match self.f()? {
-                x if x == 0.0 => Ok(false),
-                x if x == 1.0 => Ok(true),
-                _ => Err(StateError::Corrupt { what }),
-            }
-        }
-        fn count(&mut self, max: usize, what: &'static str) -> Result<usize, StateError> {
-            let x = self.f()?;
-            if x >= 0.0 && x <= max as f64 && x.fract() == 0.0 { Ok(x as usize) } else { Err(StateError::Corrupt { what }) }
-        }
-        fn v(&mut self, what: &'static str) -> Result<State, StateError> {
-            let mut v = State::zeros();
-            for x in v.iter_mut() {
-                *x = self.finite(what)?;
-            }
-            Ok(v)
-        }
-    }
-
-    pub(super) fn read(bytes: &[u8], expected: &Parameters) -> Result<Simulation, StateError> {
-        if bytes.len() < HEADER || &bytes[..4] != TAG {
-            return Err(StateError::BadTag);
-        }
-        let version = u32::from_le_bytes(bytes[4..8].try_into().unwrap_or_default());
-        if version != VERSION {
-            return Err(StateError::BadVersion { found: version, expected: VERSION });
-        }
-        let len = u64::from_le_bytes(bytes[8..16].try_into().unwrap_or_default());
-        if len != bytes.len() as u64 {
-            return Err(StateError::BadLength { found: bytes.len(), expected: len.min(usize::MAX as u64) as usize });
-        }
-        if (bytes.len() - HEADER) % 8 != 0 {
-            return Err(StateError::Corrupt { what: "length is not a whole number of words" });
-        }
-        let mut r = Reader { words: bytes[HEADER..].chunks_exact(8) };
+    /// Checks the header and the parameters; returns the recorded tolerance,
+    /// which decides the pair the run is restored into.
+    pub(super) fn peek_tolerance(bytes: &[u8], expected: &Parameters) -> Result<f64, StateError> {
+        let mut r = header(bytes)?;
         for (name, value) in expected.named_values() {
             if r.f()?.to_bits() != value.to_bits() {
                 return Err(StateError::ParameterMismatch { name });
             }
         }
         let rel = r.finite("tolerance")?;
-        if !(rel > 0.0) {
+        if !(Simulation::TOLERANCE_RANGE.0..=Simulation::TOLERANCE_RANGE.1).contains(&rel) {
             return Err(StateError::Corrupt { what: "tolerance" });
+        }
+        Ok(rel)
+    }
+
+    fn header(bytes: &[u8]) -> Result<Reader<'_>, StateError> {
+        if bytes.len() < HEADER || &bytes[..4] != TAG {
+            return Err(StateError::BadTag);
+        }
+        let word = |i: usize| {
+            let mut b = [0u8; 8];
+            b.copy_from_slice(&bytes[i..i + 8]);
+            u64::from_le_bytes(b)
+        };
+        let version = (word(4) & 0xffff_ffff) as u32;
+        if version != VERSION {
+            return Err(StateError::BadVersion { found: version, expected: VERSION });
+        }
+        let len = word(8);
+        if len != bytes.len() as u64 {
+            return Err(StateError::BadLength { found: bytes.len(), expected: len.min(usize::MAX as u64) as usize });
+        }
+        if (bytes.len() - HEADER) % 8 != 0 {
+            return Err(StateError::Corrupt { what: "length is not a whole number of words" });
+        }
+        Ok(Reader { words: bytes[HEADER..].chunks_exact(8) })
+    }
+
+    /// Fills a freshly constructed run (same parameters and tolerance) from the bytes.
+    pub(super) fn read<S: Stepper<N> + Persist>(bytes: &[u8], run: &mut Run<S>) -> Result<(), StateError>
+    where
+        S::Dense: Persist + Blank,
+    {
+        let mut r = header(bytes)?;
+        for _ in run.params.named_values() {
+            r.f()?;
+        }
+        r.f()?; // tolerance, checked by peek_tolerance
+        if r.f()? != S::ORDER {
+            return Err(StateError::Corrupt { what: "Runge-Kutta pair does not match the tolerance" });
         }
         let t = r.finite("time")?;
         let y = r.v("state")?;
@@ -695,18 +835,14 @@ mod snapshot {
             drive_torque: r.finite("driveTorque")?,
             load_torque: r.finite("loadTorque")?,
         };
-        let mut sim = Simulation::new(*expected, t, Some(rel), inputs)
-            .map_err(|_| StateError::Corrupt { what: "parameters are invalid" })?;
-        sim.queued = [None; SETTLE_LIMIT + 1];
-        sim.y = y;
-        sim.peak = r.finite("peakSpringTorque")?;
-        sim.peak_time = r.finite("peakTime")?;
-        sim.impact_energy = r.finite("impact energy")?;
+        let peak = r.finite("peakSpringTorque")?;
+        let peak_time = r.finite("peakTime")?;
+        let impact_energy = r.finite("impact energy")?;
         let emergency_stop = r.b("emergency stop latch")?;
-        let brake = BRAKE_MODES[r.count(3, "brake mode")?];
+        let brake = BRAKE_MODES[r.count(3.0, "brake mode")? as usize];
         let brake_clipped = r.b("brake clipping")?;
         let deck = if r.b("deck mode")? { DeckMode::OnSupports } else { DeckMode::Free };
-        let kind = r.count(2, "drive branch")?;
+        let kind = r.count(2.0, "drive branch")?;
         let n = r.finite("drive branch")?;
         if n.fract() != 0.0 || n.abs() > 1e6 {
             return Err(StateError::Corrupt { what: "drive branch" });
@@ -716,52 +852,55 @@ mod snapshot {
             1 => SlipRingBranch::Sawtooth(n as i32),
             _ => SlipRingBranch::Natural,
         };
-        if deck == DeckMode::OnSupports && !sim.pt.has_supports {
+        if deck == DeckMode::OnSupports && !run.pt.has_supports {
             return Err(StateError::Corrupt { what: "deck on supports that this load case does not have" });
         }
         if (brake != BrakeMode::Released) != emergency_stop {
             return Err(StateError::Corrupt { what: "brake applied without an emergency stop, or the reverse" });
         }
-        sim.pt.modes = Modes { emergency_stop, brake, brake_clipped, deck, drive_branch };
-        let st = &mut sim.stepper;
-        st.t = r.finite("stepper time")?;
-        st.y = r.v("stepper state")?;
-        st.f = r.v("stepper derivative")?;
-        st.h = r.finite("step size")?;
-        st.err_old = r.finite("error memory")?;
-        st.last_rejected = r.b("rejection flag")?;
-        st.stats.rhs_evals = r.count(usize::MAX, "statistics")? as u64;
-        st.stats.accepted = r.count(usize::MAX, "statistics")? as u64;
-        st.stats.rejected = r.count(usize::MAX, "statistics")? as u64;
-        if !(st.h > 0.0) || st.t < t {
-            return Err(StateError::Corrupt { what: "stepper ahead of nothing" });
+        let mut stepper = run.stepper;
+        stepper.get(&mut r)?;
+        if stepper.t() < t {
+            return Err(StateError::Corrupt { what: "stepper behind the communication time" });
         }
-        let has_seg = r.b("step flag")?;
-        let mut dense = DenseStep { t0: r.finite("step start")?, h: r.finite("step size")?, r: [State::zeros(); 5] };
-        for v in dense.r.iter_mut() {
-            *v = r.v("dense output")?;
-        }
-        let end = r.finite("step end")?;
-        let pending = match r.count(SWITCHES.len(), "pending event")? {
-            0 => None,
-            i => Some(SWITCHES[i - 1]),
+        let seg = if r.b("step flag")? {
+            let mut dense = <S::Dense as Blank>::blank();
+            dense.get(&mut r)?;
+            let end = r.finite("step end")?;
+            let pending = match r.count(SWITCHES.len() as f64, "pending event")? {
+                0 => None,
+                i => Some(SWITCHES[i as usize - 1]),
+            };
+            let n_candidates = r.count(MAX_CANDIDATES as f64, "extrema count")? as usize;
+            let mut candidates = [(0.0, 0.0); MAX_CANDIDATES];
+            for c in candidates.iter_mut() {
+                *c = (r.finite("extremum")?, r.finite("extremum")?);
+            }
+            if !(dense.t1() > dense.t0() && dense.t0() <= t && t <= end && end <= dense.t1()) {
+                return Err(StateError::Corrupt { what: "step under way does not cover the time" });
+            }
+            Some(Segment { dense, end, pending, candidates, n_candidates })
+        } else {
+            if stepper.t() != t {
+                return Err(StateError::Corrupt { what: "stepper ahead with no step under way" });
+            }
+            None
         };
-        let n_candidates = r.count(MAX_CANDIDATES, "extrema count")?;
-        let mut candidates = [(0.0, 0.0); MAX_CANDIDATES];
-        for c in candidates.iter_mut() {
-            *c = (r.finite("extremum")?, r.finite("extremum")?);
-        }
         if r.words.next().is_some() {
             return Err(StateError::Corrupt { what: "trailing data" });
         }
-        if has_seg {
-            if !(dense.h > 0.0 && dense.t0 <= t && t <= end && end <= dense.t1()) {
-                return Err(StateError::Corrupt { what: "step under way does not cover the time" });
-            }
-            sim.seg = Some(Segment { dense, end, pending, candidates, n_candidates });
-        } else {
-            sim.seg = None;
-        }
-        Ok(sim)
+        // Everything read and checked: only now touch the run.
+        run.t = t;
+        run.y = y;
+        run.inputs = inputs;
+        run.pt.loads = Loads { drive_torque: inputs.drive_torque, load_torque: inputs.load_torque };
+        run.pt.modes = Modes { emergency_stop, brake, brake_clipped, deck, drive_branch };
+        run.peak = peak;
+        run.peak_time = peak_time;
+        run.impact_energy = impact_energy;
+        run.stepper = stepper;
+        run.seg = seg;
+        run.queued = [None; SETTLE_LIMIT + 1];
+        Ok(())
     }
 }

@@ -315,8 +315,8 @@ fn deck_lands_inelastically_when_the_drive_lets_go() {
 
 #[test]
 fn snapshot_restores_the_continuation_bit_for_bit() {
-    for (what, p) in load_case_variants() {
-        let mut a = sim(p, 1e-6);
+    for ((what, p), tol) in load_case_variants().into_iter().flat_map(|v| [(v, 1e-6), (v, 1e-9)]) {
+        let mut a = sim(p, tol);
         run_to(&mut a, 2.345);
         let mut bytes = Vec::new();
         a.serialize(&mut bytes);
@@ -325,7 +325,7 @@ fn snapshot_restores_the_continuation_bit_for_bit() {
         for s in [&mut a, &mut b, &mut c] {
             run_to(s, 7.0);
         }
-        assert_eq!(a.outputs(), b.outputs(), "{what}: deserialised continuation");
+        assert_eq!(a.outputs(), b.outputs(), "{what}, {}: deserialised continuation", a.method());
         assert_eq!(a.outputs(), c.outputs(), "{what}: cloned continuation");
     }
 }
