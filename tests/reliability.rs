@@ -229,3 +229,22 @@ fn every_enumeration_refuses_indices_outside_its_items() {
     }
 }
 
+/// A value inside the domain but so extreme that the derived scales overflow
+/// (k / J1 = inf) is refused, and the message gives the values the user set,
+/// not the overflowed quotient, naming both variables of the quotient.
+#[test]
+fn overflowing_scales_are_reported_with_the_values_set() {
+    for name in ["J1", "J2"] {
+        let v = next_up(0.0); // 5e-324: > 0, but k / v overflows
+        let p = with(name, v);
+        assert_refused(&p, name, v, "subnormal inertia");
+        assert_refused(&p, "k", p.k, "subnormal inertia");
+    }
+    let p = with("k", f64::MAX); // k / J1 overflows
+    assert_refused(&p, "k", f64::MAX, "huge k");
+    assert_refused(&p, "J1", p.j1, "huge k");
+    let p = Parameters { k: 1e300, j1: 1.0, j2: 1e10, ..Parameters::default() }; // only k J2 overflows
+    assert_refused(&p, "k", 1e300, "k J2 overflows");
+    assert_refused(&p, "J2", 1e10, "k J2 overflows");
+}
+

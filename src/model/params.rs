@@ -230,7 +230,7 @@ fn check(name: &'static str, value: f64, rule: Rule) -> Result<(), ParamError> {
 
 impl Parameters {
     /// Every real parameter with its FMU name, value and domain rule.
-    fn domains(&self) -> [(&'static str, f64, Rule); 21] {
+    fn domains(&self) -> [(&'static str, f64, Rule); 18] {
         let (m, b) = (&self.motor, &self.brake);
         [
             ("J1", self.j1, Rule::Positive),
@@ -251,11 +251,31 @@ impl Parameters {
             ("brake.Mhold", b.mhold, Rule::NonNegative),
             ("brake.c1", b.c1, Rule::Positive),
             ("brake.c2", b.c2, Rule::Positive),
-            // Finite checks on the derived scales keep NaN out of the stepper.
-            ("J1", self.k / self.j1, Rule::Finite),
-            ("J2", self.k / self.j2, Rule::Finite),
-            ("k", self.k * self.j2, Rule::Finite),
         ]
+    }
+
+    /// Finite checks on the derived scales keep NaN out of the stepper. Each
+    /// is about two values (a huge k or a tiny inertia), so both are named,
+    /// with their own values rather than the overflowed quotient.
+    fn scales(&self) -> Option<ParamError> {
+        let (k, j1, j2) = (self.k, self.j1, self.j2);
+        let over = |names: &'static str, what: &str, a: (&str, f64), b: (&str, f64)| ParamError::Inconsistent {
+            names,
+            message: format!(
+                "{} = {} and {} = {}: {what} must be finite (it overflows: the natural frequency is not representable)",
+                a.0, a.1, b.0, b.1
+            ),
+        };
+        if !(k / j1).is_finite() {
+            return Some(over("k, J1", "k / J1", ("k", k), ("J1", j1)));
+        }
+        if !(k / j2).is_finite() {
+            return Some(over("k, J2", "k / J2", ("k", k), ("J2", j2)));
+        }
+        if !(k * j2).is_finite() {
+            return Some(over("k, J2", "k * J2", ("k", k), ("J2", j2)));
+        }
+        None
     }
 
     /// The whole set is physically meaningful: every value in its domain and
@@ -264,6 +284,9 @@ impl Parameters {
     pub fn validate(&self) -> Result<(), ParamError> {
         for (name, value, rule) in self.domains() {
             check(name, value, rule)?;
+        }
+        if let Some(e) = self.scales() {
+            return Err(e);
         }
         let m = &self.motor;
         if m.mst >= m.mbd {
