@@ -493,7 +493,11 @@ impl<S: Stepper<N>> Run<S> {
                 if gb < 0.0 {
                     // The end just past the crossing: there the new mode's
                     // switching functions already hold, so it cannot flip back.
-                    let root = root_bracket(g, ta, tb, ga, gb).hi;
+                    // A search that lands on an exact zero stops there with
+                    // the far end of its bracket untouched: the zero is the
+                    // crossing, and `hi` may lie anywhere up to `tb`.
+                    let br = root_bracket(g, ta, tb, ga, gb);
+                    let root = if br.g_lo == 0.0 { br.lo } else { br.hi };
                     if first.is_none_or(|(tf, _)| root < tf) {
                         first = Some((root, s));
                     }

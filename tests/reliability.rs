@@ -6,8 +6,9 @@
 //! This file exercises the Rust API only (`Parameters`, `Simulation`); the
 //! FMI C API has its own sections further down once it exists.
 
-use movable_bridge_powertrain::model::params::{BrakeLaw, Direction, DriveLaw, LoadCase, Parameters};
-use movable_bridge_powertrain::{Inputs, ParamError, Simulation};
+use movable_bridge_powertrain::model::params::{BrakeData, BrakeLaw, Direction, DriveLaw, LoadCase, MotorData, Parameters};
+use movable_bridge_powertrain::model::powertrain::{BrakeMode, E_BRAKE, E_DAMPER, E_DRIVE, E_LOAD};
+use movable_bridge_powertrain::{Event, Inputs, ParamError, Simulation};
 
 // ---------------------------------------------------------------------------
 // 1. Parameter domains, both sides of every boundary (Parameters::validate)
@@ -246,5 +247,110 @@ fn overflowing_scales_are_reported_with_the_values_set() {
     let p = Parameters { k: 1e300, j1: 1.0, j2: 1e10, ..Parameters::default() }; // only k J2 overflows
     assert_refused(&p, "k", 1e300, "k J2 overflows");
     assert_refused(&p, "J2", 1e10, "k J2 overflows");
+}
+
+// ---------------------------------------------------------------------------
+// Shared: the energy balance and a guard against livelocks
+// ---------------------------------------------------------------------------
+
+/// Stored energy change minus the net work, and the energy scale it is judged against.
+fn energy_residual(s: &Simulation, stored0: f64) -> (f64, f64) {
+    let y = s.state();
+    let stored = s.powertrain().stored_energy(y);
+    let work = y[E_DRIVE] - y[E_BRAKE] - y[E_LOAD] - y[E_DAMPER] - s.impact_energy();
+    let scale = stored.abs()
+        + stored0.abs()
+        + y[E_DRIVE].abs()
+        + y[E_BRAKE].abs()
+        + y[E_LOAD].abs()
+        + y[E_DAMPER].abs()
+        + s.impact_energy();
+    (stored - stored0 - work, scale)
+}
+
+/// Energy balance bound for a requested relative tolerance: the work integrals
+/// are not in the stepper's error norm, so allow two orders of magnitude over
+/// the requested tolerance (and never tighter than rounding over a run).
+fn energy_bound(tol: f64) -> f64 {
+    (100.0 * tol).max(1e-9)
+}
+
+/// Most events one run may report at a single instant before it counts as
+/// stuck (a mode change and its immediate reversal, again and again).
+const MAX_EVENTS_AT_ONE_INSTANT: usize = 64;
+
+/// An event callback that fails the test (by panicking out of `advance`, so
+/// that a livelocked run ends at once instead of at the step budget).
+fn chatter_guard() -> impl FnMut(&Event) {
+    let (mut last, mut same) = (f64::NAN, 0usize);
+    move |e: &Event| {
+        let t = event_time(e);
+        if t == last {
+            same += 1;
+            assert!(same <= MAX_EVENTS_AT_ONE_INSTANT, "livelock: more than {MAX_EVENTS_AT_ONE_INSTANT} events at t = {t}, the last {e:?}");
+        } else {
+            (last, same) = (t, 0);
+        }
+    }
+}
+
+fn event_time(e: &Event) -> f64 {
+    match *e {
+        Event::EmergencyStop { t }
+        | Event::BrakeHeld { t, .. }
+        | Event::BrakeSlips { t, .. }
+        | Event::LiftOff { t }
+        | Event::Landing { t }
+        | Event::DriveBranch { t, .. } => t,
+    }
+}
+
+// ---------------------------------------------------------------------------
+// Regressions: parameter sets the random search found (each one a defect)
+// ---------------------------------------------------------------------------
+
+fn residual_after(p: Parameters, tol: f64, inputs: Inputs, t_end: f64) -> f64 {
+    let mut s = Simulation::new(p, 0.0, Some(tol), inputs).unwrap();
+    let stored0 = s.powertrain().stored_energy(s.state());
+    s.advance(t_end, &mut chatter_guard()).unwrap();
+    let (res, scale) = energy_residual(&s, stored0);
+    res.abs() / scale
+}
+
+/// Found as: energy residual 9e-4 J at tol 1e-10 (load case 3, closing). The
+/// Brent search for the brake stop hit w1 = -0.0 exactly and stopped there;
+/// the locator took the far end of the untouched bracket, 9 ms later, so the
+/// brake slid on past w1 = 0 (pushing J1 the wrong way) and the stop threw
+/// away 0.5 J1 w1^2 of kinetic energy.
+#[test]
+fn brake_stop_is_located_at_w1_zero_when_the_search_hits_an_exact_zero() {
+    let p = Parameters {
+        load_case: LoadCase::BrakingAtFullSpeed,
+        direction: Direction::Closing,
+        drive: DriveLaw::SquirrelCage,
+        j1: 1.6496998425316278,
+        j2: 0.976127255595743,
+        k: 9.258968716970276,
+        c: 0.07642298633363354,
+        m1: -7.002476619802153,
+        m2: 16.28581354282687,
+        wn: 6.35741266518114,
+        w0: 3.9080006241010747,
+        preloaded: true,
+        motor: MotorData { mst: 3.1319766382706655, mbd: 86.20835318332944, sb: 0.8242101785849334, sn: 0.19977929025708963, b0: 13.91508258210863, b1: -20.047516536416506 },
+        brake: BrakeData { law: BrakeLaw::Constant, mmax: 35.80242927906086, mhold: 5.608901014948663, c1: 0.3905703474214758, c2: 2.54145899975897, normalize: true },
+    };
+    for tol in [1e-8, 1e-10] {
+        let mut s = Simulation::new(p, 0.0, Some(tol), Inputs::default()).unwrap();
+        for i in 1..=2000 {
+            s.advance(1e-3 * i as f64, &mut chatter_guard()).unwrap();
+            if s.powertrain().modes.brake == BrakeMode::Backward {
+                let w1 = s.outputs().w1;
+                assert!(w1 <= 0.0, "tol {tol:e}: sliding backward with w1 = {w1} at t = {}", s.time());
+            }
+        }
+        let r = residual_after(p, tol, Inputs::default(), 2.0);
+        assert!(r <= energy_bound(tol), "tol {tol:e}: energy residual {r:e}");
+    }
 }
 
