@@ -491,6 +491,25 @@ impl<S: Stepper<N>> Run<S> {
                 }
                 let gb = g(tb);
                 if gb < 0.0 {
+                    if ta == t0 && ga == 0.0 {
+                        // The switch starts on its boundary: the step restarts
+                        // at the event that entered this mode (a lift-off
+                        // starts the landing switch at phi2 = 0, a slip the
+                        // stop switch at w1 = 0). A root at t0 would re-enter
+                        // the old mode at the same instant, again and again;
+                        // the crossing is where g comes back down after it has
+                        // left zero. Find a point where it is positive; if g
+                        // is negative right after t0, t0 is the crossing.
+                        let mut dt = 0.5 * (tb - t0);
+                        for _ in 0..64 {
+                            let gt = g(t0 + dt);
+                            if gt > 0.0 {
+                                (ta, ga) = (t0 + dt, gt);
+                                break;
+                            }
+                            dt *= 0.5;
+                        }
+                    }
                     // The end just past the crossing: there the new mode's
                     // switching functions already hold, so it cannot flip back.
                     // A search that lands on an exact zero stops there with

@@ -8,7 +8,8 @@
 
 use movable_bridge_powertrain::model::params::{BrakeData, BrakeLaw, Direction, DriveLaw, LoadCase, MotorData, Parameters};
 use movable_bridge_powertrain::model::powertrain::{BrakeMode, E_BRAKE, E_DAMPER, E_DRIVE, E_LOAD};
-use movable_bridge_powertrain::{Event, Inputs, ParamError, Simulation};
+use movable_bridge_powertrain::{Event, Inputs, Outputs, ParamError, Simulation};
+use std::time::{Duration, Instant};
 
 // ---------------------------------------------------------------------------
 // 1. Parameter domains, both sides of every boundary (Parameters::validate)
@@ -305,6 +306,23 @@ fn event_time(e: &Event) -> f64 {
     }
 }
 
+fn outputs_finite(o: &Outputs) -> bool {
+    [
+        o.phi1,
+        o.phi2,
+        o.w1,
+        o.w2,
+        o.spring_torque,
+        o.shaft_torque,
+        o.motor_torque,
+        o.brake_torque,
+        o.peak_spring_torque,
+        o.peak_time,
+    ]
+    .iter()
+    .all(|x| x.is_finite())
+}
+
 // ---------------------------------------------------------------------------
 // Regressions: parameter sets the random search found (each one a defect)
 // ---------------------------------------------------------------------------
@@ -351,6 +369,71 @@ fn brake_stop_is_located_at_w1_zero_when_the_search_hits_an_exact_zero() {
         }
         let r = residual_after(p, tol, Inputs::default(), 2.0);
         assert!(r <= energy_bound(tol), "tol {tol:e}: energy residual {r:e}");
+    }
+}
+
+/// Found as: one `advance` of 1 ms spending the whole step budget (20e6
+/// steps, 34 s) at one instant, then StepBudget. The deck lands while the
+/// shaft torque exceeds the load, so it lifts off at once; the landing switch
+/// then starts at phi2 = 0 and turns negative a few ms later, and the locator
+/// took its bracket's start (g = 0) as the root: land, lift, land, ... at one t.
+#[test]
+fn deck_that_lands_and_lifts_at_the_same_instant_does_not_livelock() {
+    let p = Parameters { preloaded: false, m1: 5.0, k: 25.0, j2: 0.0117, ..Parameters::default() };
+    for tol in [1e-6, 1e-8, 1e-10] {
+        let start = Instant::now();
+        let mut s = Simulation::new(p, 0.0, Some(tol), Inputs::default()).unwrap();
+        let (mut lifts, mut guard) = (0, chatter_guard());
+        s.advance(10.0, &mut |e| {
+            lifts += matches!(e, Event::LiftOff { .. }) as usize;
+            guard(e)
+        })
+        .unwrap_or_else(|e| panic!("tol {tol:e}: {e}"));
+        assert!(lifts > 0, "the case lifts the deck");
+        assert!(start.elapsed() < Duration::from_secs(1), "tol {tol:e}: {:?}", start.elapsed());
+        let r = residual_after(p, tol, Inputs::default(), 10.0);
+        assert!(r <= energy_bound(tol), "tol {tol:e}: energy residual {r:e}");
+    }
+}
+
+/// Found as: the same livelock with the brake (34 s, then StepBudget): held,
+/// the reaction exceeds the small holding capacity, it slips with no brake
+/// torque (Mmax = 0), and the stop switch (w1 = 0 at the slip) was taken to
+/// cross at once, though the spring turns J1 round only 5 ms later: held,
+/// slips, held, ... at one instant.
+#[test]
+fn brake_that_slips_and_stops_at_the_same_instant_does_not_livelock() {
+    let p = Parameters {
+        load_case: LoadCase::AcceleratingAtSpeed,
+        direction: Direction::Closing,
+        drive: DriveLaw::Constant,
+        j1: 0.03697281887117139,
+        j2: 5.986680070234608,
+        k: 37.28211992327503,
+        c: 0.008836188063211216,
+        m1: 38.96398387576442,
+        m2: 2.5222435229150673,
+        wn: 1.3082727308245963,
+        w0: -14.159789045545034,
+        preloaded: false,
+        motor: MotorData { mst: 26.5027708540986, mbd: 39.70822984473963, sb: 0.3207606942774074, sn: 0.0, b0: 2.0054547255306483, b1: 0.0 },
+        brake: BrakeData { law: BrakeLaw::Smoothed, mmax: 0.0, mhold: 0.8620216991191096, c1: 0.2712372332512542, c2: 79.49268384006072, normalize: false },
+    };
+    let inputs = Inputs { emergency_stop: false, drive_torque: 23.48227505362818, load_torque: 12.8350664151972 };
+    for tol in [1e-6, 1e-8, 1e-10] {
+        let start = Instant::now();
+        let mut s = Simulation::new(p, 0.0, Some(tol), inputs).unwrap();
+        let (mut slips, mut guard) = (0, chatter_guard());
+        let mut count = |e: &Event| {
+            slips += matches!(e, Event::BrakeSlips { .. }) as usize;
+            guard(e)
+        };
+        s.advance(3.5079701675940593, &mut count).unwrap();
+        s.set_inputs(Inputs { emergency_stop: true, ..inputs });
+        s.advance(10.0, &mut count).unwrap_or_else(|e| panic!("tol {tol:e}: {e}"));
+        assert!(slips > 0, "the case slips the brake");
+        assert!(start.elapsed() < Duration::from_secs(1), "tol {tol:e}: {:?}", start.elapsed());
+        assert!(outputs_finite(&s.outputs()));
     }
 }
 
