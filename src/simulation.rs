@@ -384,17 +384,30 @@ impl<S: Stepper<N>> Run<S> {
             self.pt.apply_emergency_stop(&self.y);
             self.queue(Event::EmergencyStop { t: self.t });
         }
-        let hint = Some(self.stepper.h());
+        // A new load keeps the right-hand side's Jacobian, and so the step
+        // size; an emergency stop does not (see `settle_and_restart`).
+        let hint = if stop_now { None } else { Some(self.stepper.h()) };
         self.settle_and_restart(hint);
     }
 
     /// Apply every mode change that is due at the current point, then start the
     /// stepper afresh there (the right-hand side may have jumped).
+    ///
+    /// `h_hint` (the step size so far) is only kept when no mode changed: a
+    /// step size from the old mode can lie far outside the stability region of
+    /// the new one (a slip-ring tooth or a steep smoothed brake makes the law
+    /// stiff), and there an explicit pair's error estimate can accept a step
+    /// with a large error (DOP853 took one with 6 % error in w1). Without the
+    /// hint the stepper sizes its first step on the new right-hand side.
     fn settle_and_restart(&mut self, h_hint: Option<f64>) {
+        let mut h_hint = h_hint;
         for _ in 0..SETTLE_LIMIT {
             let due = self.pt.switches().iter().find(|&s| self.pt.switch_value(s, &self.y) < 0.0);
             match due {
-                Some(s) => self.apply(s),
+                Some(s) => {
+                    self.apply(s);
+                    h_hint = None;
+                }
                 None => break,
             }
         }
@@ -450,8 +463,7 @@ impl<S: Stepper<N>> Run<S> {
             self.seg = None;
             if let Some(s) = seg.pending {
                 self.apply(s);
-                let hint = Some(self.stepper.h());
-                self.settle_and_restart(hint);
+                self.settle_and_restart(None);
                 self.flush_queue(on_event);
             }
         }

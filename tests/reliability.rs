@@ -437,3 +437,51 @@ fn brake_that_slips_and_stops_at_the_same_instant_does_not_livelock() {
     }
 }
 
+/// Found as: energy residual 2.2e-2 J at tol 1e-8 (slip-ring drive). After
+/// the switch onto the first saw-tooth, whose slope makes the drive law stiff
+/// (dMd/dw1 / J1 = -477 1/s), the stepper restarted with the step size of the
+/// non-stiff branch before it (12 ms, h lambda = -5.6) and DOP853's error
+/// estimate accepted a step with w1 6 % off: w1(0.1 s) = -2.67495 instead of
+/// -2.84470 (2e-2 of the speed scale, at tol 1e-7 and 1e-8 alike).
+///
+/// The bound on w1 is 1000 tol of the speed scale: a global error over 40
+/// communication points and a few dozen events; DOP853 needs ~250 tol here
+/// even with the fix, DOPRI5 ~8 tol.
+#[test]
+fn first_step_after_a_mode_change_keeps_the_tolerance() {
+    let p = Parameters {
+        load_case: LoadCase::OpeningFromClosed,
+        direction: Direction::Closing,
+        drive: DriveLaw::SlipRing,
+        j1: 0.029565206636705824,
+        j2: 0.023466252292822905,
+        k: 0.7062479867861249,
+        c: 0.011661530693778944,
+        m1: 35.69326217458024,
+        m2: -1.8387575375241498,
+        wn: 3.45293322426648,
+        w0: -14.650750079283936,
+        preloaded: false,
+        motor: MotorData { mst: 1.16231158913589, mbd: 6.026999448655131, sb: 0.13185133356229922, sn: 0.1701630328089804, b0: 10.652933096634575, b1: -5.505075564070093 },
+        brake: BrakeData { law: BrakeLaw::Constant, mmax: 0.10740462562768036, mhold: 0.0, c1: 0.4009011190495731, c2: 5.3784632625513575, normalize: true },
+    };
+    let inputs = Inputs { emergency_stop: false, drive_torque: 49.48515317420702, load_torque: 12.237991468730208 };
+    let w1 = |tol: f64| -> Vec<f64> {
+        let mut s = Simulation::new(p, 0.0, Some(tol), inputs).unwrap();
+        (1..=40)
+            .map(|i| {
+                s.advance(0.025 * i as f64, &mut chatter_guard()).unwrap();
+                s.outputs().w1
+            })
+            .collect()
+    };
+    let truth = w1(1e-12);
+    let scale = truth.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+    for tol in [1e-6, 1e-7, 1e-8, 1e-10] {
+        let err = w1(tol).iter().zip(&truth).fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+        assert!(err <= 1e3 * tol * scale, "tol {tol:e}: w1 off by {err:e} rad/s (scale {scale} rad/s)");
+        let r = residual_after(p, tol, inputs, 10.0);
+        assert!(r <= energy_bound(tol), "tol {tol:e}: energy residual {r:e}");
+    }
+}
+
