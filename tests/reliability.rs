@@ -8,7 +8,10 @@
 
 use movable_bridge_powertrain::model::params::{BrakeData, BrakeLaw, Direction, DriveLaw, LoadCase, MotorData, Parameters};
 use movable_bridge_powertrain::model::powertrain::{BrakeMode, E_BRAKE, E_DAMPER, E_DRIVE, E_LOAD};
+use movable_bridge_powertrain::simulation::STEP_BUDGET;
 use movable_bridge_powertrain::{Event, Inputs, Outputs, ParamError, Simulation};
+use proptest::prelude::*;
+use proptest::test_runner::{Config, RngAlgorithm, TestCaseError, TestRng, TestRunner};
 use std::time::{Duration, Instant};
 
 // ---------------------------------------------------------------------------
@@ -323,6 +326,14 @@ fn outputs_finite(o: &Outputs) -> bool {
     .all(|x| x.is_finite())
 }
 
+/// The energy the stepper's absolute tolerance stands for: it measures the
+/// twist against torque / k (`Simulation::new`), so a work integral is only
+/// as good as tol * torque * torque / k, however small the energies of a run.
+fn energy_floor(p: &Parameters, tol: f64) -> f64 {
+    let torque = p.m2.abs().max(p.m1.abs()).max(p.motor.mbd).max(p.brake.mmax).max(1e-6);
+    tol * torque * torque / p.k
+}
+
 // ---------------------------------------------------------------------------
 // Regressions: parameter sets the random search found (each one a defect)
 // ---------------------------------------------------------------------------
@@ -485,3 +496,226 @@ fn first_step_after_a_mode_change_keeps_the_tolerance() {
     }
 }
 
+// ---------------------------------------------------------------------------
+// 7b. Random valid parameter sets through the Rust API
+// ---------------------------------------------------------------------------
+
+fn log_uniform(lo: f64, hi: f64) -> impl Strategy<Value = f64> {
+    (lo.ln()..hi.ln()).prop_map(f64::exp)
+}
+
+/// A value that is exactly zero one time in `1/p`, else from `s`.
+fn sometimes_zero(s: impl Strategy<Value = f64>) -> impl Strategy<Value = f64> {
+    prop_oneof![1 => Just(0.0), 4 => s]
+}
+
+fn load_case() -> impl Strategy<Value = LoadCase> {
+    prop_oneof![Just(LoadCase::OpeningFromClosed), Just(LoadCase::AcceleratingAtSpeed), Just(LoadCase::BrakingAtFullSpeed)]
+}
+fn direction() -> impl Strategy<Value = Direction> {
+    prop_oneof![Just(Direction::Opening), Just(Direction::Closing)]
+}
+fn drive_law() -> impl Strategy<Value = DriveLaw> {
+    prop_oneof![Just(DriveLaw::Constant), Just(DriveLaw::SquirrelCage), Just(DriveLaw::SlipRing), Just(DriveLaw::External)]
+}
+fn brake_law() -> impl Strategy<Value = BrakeLaw> {
+    prop_oneof![Just(BrakeLaw::Constant), Just(BrakeLaw::Smoothed)]
+}
+
+/// Parameter sets inside every domain, at the scale of real drive lines
+/// (and of the paper's case study), with every enumeration and flag.
+fn parameters() -> impl Strategy<Value = Parameters> {
+    let kinds = (load_case(), direction(), drive_law(), brake_law(), any::<bool>(), any::<bool>());
+    let mech = (
+        log_uniform(0.01, 10.0),                // J1
+        log_uniform(0.01, 10.0),                // J2
+        log_uniform(0.1, 100.0),                // k
+        sometimes_zero(log_uniform(1e-3, 5.0)), // c
+        -50.0..50.0f64,                         // M1
+        -30.0..30.0f64,                         // M2
+        log_uniform(1.0, 200.0),                // wn
+        prop_oneof![Just(0.0), -20.0..20.0f64], // w0
+    );
+    let motor = (
+        0.05..0.95f64,                            // sb
+        log_uniform(1.0, 100.0),                  // Mbd
+        0.02..0.98f64,                            // Mst / Mst at the pole
+        sometimes_zero(0.0..0.3f64),              // sn
+        log_uniform(0.5, 20.0),                   // b0
+        sometimes_zero(-1.0..0.0f64),             // b1 / Mbd
+    );
+    let brake = (
+        sometimes_zero(log_uniform(0.1, 100.0)), // Mmax
+        sometimes_zero(log_uniform(0.1, 100.0)), // Mhold
+        log_uniform(0.01, 100.0),                // c1
+        log_uniform(0.01, 100.0),                // c2
+    );
+    (kinds, mech, motor, brake).prop_map(
+        |((load_case, direction, drive, law, preloaded, normalize), (j1, j2, k, c, m1, m2, wn, w0), motor, brake)| {
+            let (sb, mbd, mst_frac, sn, b0, b1_frac) = motor;
+            let (mmax, mhold, c1, c2) = brake;
+            let mut p = Parameters { load_case, direction, drive, j1, j2, k, c, m1, m2, wn, w0, preloaded, ..Parameters::default() };
+            p.motor.sb = sb;
+            p.motor.mbd = mbd;
+            p.motor.mst = mst_frac * mst_pole(sb, mbd);
+            p.motor.sn = sn;
+            p.motor.b0 = b0;
+            p.motor.b1 = b1_frac * mbd;
+            p.brake.law = law;
+            p.brake.mmax = mmax;
+            p.brake.mhold = mhold;
+            p.brake.c1 = c1;
+            p.brake.c2 = c2;
+            p.brake.normalize = normalize;
+            p
+        },
+    )
+}
+
+/// What drives a run besides its parameters.
+#[derive(Clone, Copy, Debug)]
+struct Scenario {
+    tol: f64,
+    inputs: Inputs,
+    /// Emergency stop pressed at this time (if any).
+    stop_at: Option<f64>,
+    /// Communication step [s].
+    h: f64,
+}
+
+fn scenario() -> impl Strategy<Value = Scenario> {
+    (
+        prop_oneof![Just(1e-6), Just(1e-8), Just(1e-10)],
+        -50.0..50.0f64,
+        prop_oneof![Just(0.0), -20.0..20.0f64],
+        proptest::option::of(0.0..10.0f64),
+        prop_oneof![Just(0.1), Just(0.5), Just(1.0)],
+    )
+        .prop_map(|(tol, drive_torque, load_torque, stop_at, h)| Scenario {
+            tol,
+            inputs: Inputs { emergency_stop: false, drive_torque, load_torque },
+            stop_at,
+            h,
+        })
+}
+
+const T_END: f64 = 10.0;
+/// Random parameter sets per run: about a second in release mode.
+const CASES: u32 = 4000;
+
+/// Runs one load case for 10 s; returns the worst relative energy residual.
+fn run_case(p: Parameters, sc: Scenario) -> Result<f64, TestCaseError> {
+    p.validate().map_err(|e| TestCaseError::fail(format!("strategy made an invalid set: {e}")))?;
+    let mut s = Simulation::new(p, 0.0, Some(sc.tol), sc.inputs).map_err(|e| TestCaseError::fail(e.to_string()))?;
+    let mut guard = chatter_guard();
+    let stored0 = s.powertrain().stored_energy(s.state());
+    let mut worst = 0.0f64;
+    let mut max_scale = 0.0f64;
+    let n = (T_END / sc.h).round() as usize;
+    let mut stopped = false;
+    for i in 1..=n {
+        let t = i as f64 * sc.h;
+        if let Some(ts) = sc.stop_at {
+            if !stopped && ts <= t {
+                // Stop at the exact time: advance there first.
+                s.advance(ts, &mut guard).map_err(|e| TestCaseError::fail(format!("advance to {ts}: {e}")))?;
+                s.set_inputs(Inputs { emergency_stop: true, ..sc.inputs });
+                stopped = true;
+            }
+        }
+        s.advance(t, &mut guard).map_err(|e| TestCaseError::fail(format!("advance to {t}: {e}")))?;
+        prop_assert_eq!(s.time(), t, "the run lands on the communication point");
+        let o = s.outputs();
+        prop_assert!(outputs_finite(&o), "NaN/inf output at t = {}: {:?}", t, o);
+        // Judged against the largest energy level of the run so far: an
+        // oscillation passes through instants where every term is near zero.
+        let (res, scale) = energy_residual(&s, stored0);
+        max_scale = max_scale.max(scale);
+        // |res| <= bound * max_scale + floor, as one ratio against the bound.
+        let rel = res.abs() / (max_scale + energy_floor(&p, sc.tol) / energy_bound(sc.tol));
+        prop_assert!(rel.is_finite(), "energy residual {} of {} J at t = {}", res, scale, t);
+        worst = worst.max(rel);
+    }
+    let st = s.stats();
+    prop_assert!(st.accepted + st.rejected < STEP_BUDGET, "{:?}", st);
+    prop_assert!(
+        worst <= energy_bound(sc.tol),
+        "energy balance: worst relative residual {:e} > {:e} (tol {:e})",
+        worst,
+        energy_bound(sc.tol),
+        sc.tol
+    );
+    Ok(worst)
+}
+
+/// A fixed seed: the same cases on every run, so that a failure reproduces
+/// (the ignored `explore_random_parameter_sets` samples other seeds).
+fn runner(cases: u32) -> TestRunner {
+    let config = Config { cases, failure_persistence: None, ..Config::default() };
+    TestRunner::new_with_rng(config, TestRng::deterministic_rng(RngAlgorithm::ChaCha))
+}
+
+#[test]
+fn random_valid_parameter_sets_run_balance_their_energy_and_stay_finite() {
+    let start = Instant::now();
+    let worst = std::cell::RefCell::new([0.0f64; 3]);
+    let mut r = runner(CASES);
+    let result = r.run(&(parameters(), scenario()), |(p, sc)| {
+        let w = run_case(p, sc)?;
+        let i = [1e-6, 1e-8, 1e-10].iter().position(|&t| t == sc.tol).unwrap();
+        let mut worst = worst.borrow_mut();
+        worst[i] = worst[i].max(w);
+        Ok(())
+    });
+    eprintln!(
+        "random parameter sets: {:.2?}, worst energy residual at tol 1e-6 / 1e-8 / 1e-10: {:.1e} / {:.1e} / {:.1e}",
+        start.elapsed(),
+        worst.borrow()[0],
+        worst.borrow()[1],
+        worst.borrow()[2]
+    );
+    if let Err(e) = result {
+        panic!("{e}");
+    }
+}
+
+/// Exploration, not a check: samples `EXPLORE_N` cases from a fixed seed and
+/// prints every one that fails, each in its own thread with a wall-clock cap
+/// (a stuck run is reported and left behind). `cargo test --release --test
+/// reliability explore -- --ignored --nocapture`
+#[test]
+#[ignore]
+fn explore_random_parameter_sets() {
+    use proptest::strategy::ValueTree;
+    use proptest::test_runner::{RngAlgorithm, TestRng};
+    let n: usize = std::env::var("EXPLORE_N").ok().and_then(|s| s.parse().ok()).unwrap_or(2000);
+    let seed: u64 = std::env::var("EXPLORE_SEED").ok().and_then(|s| s.parse().ok()).unwrap_or(1);
+    let mut seed_bytes = [0u8; 32];
+    seed_bytes[..8].copy_from_slice(&seed.to_le_bytes());
+    let mut r = TestRunner::new_with_rng(Config::default(), TestRng::from_seed(RngAlgorithm::ChaCha, &seed_bytes));
+    let strat = (parameters(), scenario());
+    let mut failures = 0;
+    for i in 0..n {
+        let (p, sc) = strat.new_tree(&mut r).unwrap().current();
+        let (tx, rx) = std::sync::mpsc::channel();
+        std::thread::spawn(move || {
+            let _ = tx.send(run_case(p, sc));
+        });
+        match rx.recv_timeout(Duration::from_secs(5)) {
+            Ok(Ok(_)) => {}
+            Ok(Err(e)) => {
+                failures += 1;
+                eprintln!("case {i}: {e}\n  {p:?}\n  {sc:?}");
+            }
+            Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => {
+                failures += 1;
+                eprintln!("case {i}: panicked (see above)\n  {p:?}\n  {sc:?}");
+            }
+            Err(std::sync::mpsc::RecvTimeoutError::Timeout) => {
+                failures += 1;
+                eprintln!("case {i}: still running after 5 s\n  {p:?}\n  {sc:?}");
+            }
+        }
+    }
+    eprintln!("{failures} of {n} cases failed");
+}
