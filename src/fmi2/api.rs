@@ -1,0 +1,762 @@
+//! The exported FMI 2.0 functions (common and Co-Simulation API).
+//!
+//! Each function turns its C arguments into Rust values (refusing NULL
+//! pointers and impossible lengths), then runs the call through [`guarded`]:
+//! the calling-sequence check of `state_machine`, then the body, all inside
+//! `catch_unwind`, so that no panic ever unwinds into the importer. After a
+//! caught panic the instance answers fmi2Fatal to everything but freeing.
+//!
+//! The safety contract of every function is the FMI 2.0 standard's: `c` is
+//! NULL or an instance returned by fmi2Instantiate and not yet freed, array
+//! arguments hold the number of elements their length argument says, and
+//! calls on one instance are not concurrent. Within that contract nothing
+//! here is undefined behaviour; the magic numbers of instances and FMU states
+//! additionally catch the common mistakes (a freed or foreign pointer) as
+//! long as the memory has not been reused, but cannot make an arbitrary
+//! pointer safe.
+
+#![allow(non_snake_case, clippy::missing_safety_doc)]
+
+use super::fmu_state::{self, StateBox};
+use super::generated::GUID;
+use super::instance::Instance;
+use super::logging::{Logger, Status};
+use super::state_machine::Function;
+use fmi_sys::fmi2::*;
+use std::any::Any;
+use std::ffi::{c_char, CStr, CString};
+use std::panic::{catch_unwind, AssertUnwindSafe};
+use std::ptr;
+
+// ---------------------------------------------------------------------------
+// Pointer helpers.
+
+/// The instance behind `c`, if `c` is non-NULL and looks like one of ours.
+///
+/// # Safety
+/// `c` is NULL or was returned by fmi2Instantiate and not yet freed, and no
+/// other call on it runs at the same time.
+unsafe fn instance<'a>(c: fmi2Component) -> Option<&'a mut Instance> {
+    let p = c.cast::<Instance>();
+    if p.is_null() || !p.is_aligned() {
+        return None;
+    }
+    // SAFETY: by the contract `p` points to a live, exclusively used
+    // Instance (made by Box::into_raw in fmi2Instantiate).
+    let inst = unsafe { &mut *p };
+    inst.has_valid_magic().then_some(inst)
+}
+
+/// The snapshot behind an `fmi2FMUstate`, if it looks like one of ours.
+///
+/// # Safety
+/// `s` is NULL or was returned by fmi2GetFMUstate / fmi2DeSerializeFMUstate
+/// of this FMU and not yet freed.
+unsafe fn state_box<'a>(s: fmi2FMUstate) -> Option<&'a mut StateBox> {
+    let p = s.cast::<StateBox>();
+    if p.is_null() || !p.is_aligned() {
+        return None;
+    }
+    // SAFETY: by the contract `p` points to a live StateBox made by
+    // Box::into_raw below; FMU states are not shared between threads.
+    let b = unsafe { &mut *p };
+    b.has_valid_magic().then_some(b)
+}
+
+/// `n` values from `p`; None if `p` is NULL (or misaligned, or `n` absurd)
+/// while `n > 0`.
+///
+/// # Safety
+/// If `n > 0` and `p` is non-NULL, `p` points to `n` initialised values
+/// that nothing writes during the call.
+unsafe fn in_slice<'a, T>(p: *const T, n: usize) -> Option<&'a [T]> {
+    if n == 0 {
+        return Some(&[]);
+    }
+    if p.is_null() || !p.is_aligned() || n > isize::MAX as usize / std::mem::size_of::<T>().max(1) {
+        return None;
+    }
+    // SAFETY: non-NULL, aligned, within isize::MAX bytes, and by the
+    // contract `n` readable values.
+    Some(unsafe { std::slice::from_raw_parts(p, n) })
+}
+
+/// Room for `n` values at `p`; None if `p` is NULL (or misaligned, or `n`
+/// absurd) while `n > 0`.
+///
+/// # Safety
+/// If `n > 0` and `p` is non-NULL, `p` points to `n` writable values that
+/// nothing else reads or writes during the call.
+unsafe fn out_slice<'a, T>(p: *mut T, n: usize) -> Option<&'a mut [T]> {
+    if n == 0 {
+        return Some(&mut []);
+    }
+    if p.is_null() || !p.is_aligned() || n > isize::MAX as usize / std::mem::size_of::<T>().max(1) {
+        return None;
+    }
+    // SAFETY: non-NULL, aligned, within isize::MAX bytes, and by the
+    // contract `n` writable values used by nothing else.
+    Some(unsafe { std::slice::from_raw_parts_mut(p, n) })
+}
+
+fn panic_text(payload: &(dyn Any + Send)) -> String {
+    if let Some(s) = payload.downcast_ref::<&str>() {
+        (*s).to_string()
+    } else if let Some(s) = payload.downcast_ref::<String>() {
+        s.clone()
+    } else {
+        "panic with a non-text payload".to_string()
+    }
+}
+
+/// Runs one call on the instance behind `c`: the calling-sequence check,
+/// then `body`, inside a panic guard. A NULL or foreign `c` is fmi2Error
+/// with no message, since there is no logger to write to.
+///
+/// # Safety
+/// As [`instance`].
+unsafe fn guarded(c: fmi2Component, f: Function, body: impl FnOnce(&mut Instance) -> Status) -> fmi2Status {
+    // SAFETY: the caller's contract is that of `instance`.
+    let Some(inst) = (unsafe { instance(c) }) else {
+        return Status::Error.raw();
+    };
+    let outcome = catch_unwind(AssertUnwindSafe(|| match inst.enter(f) {
+        Ok(()) => body(&mut *inst),
+        Err(status) => status,
+    }));
+    match outcome {
+        Ok(status) => status.raw(),
+        Err(payload) => {
+            // The instance may be half-updated: poison() moves it to Fatal, where
+            // nothing but freeing reads it again. Logging must not unwind either.
+            let text = panic_text(payload.as_ref());
+            let _ = catch_unwind(AssertUnwindSafe(|| inst.poison(f, &text)));
+            Status::Fatal.raw()
+        }
+    }
+}
+
+fn null_argument(inst: &Instance, f: Function, name: &str, n: usize) -> Status {
+    inst.error(f, format!("argument {name} is NULL (or misaligned) while its length is {n}"))
+}
+
+/// fmi2GetReal, fmi2GetInteger, fmi2GetBoolean.
+///
+/// # Safety
+/// As [`guarded`], and `vr` and `value` hold `nvr` elements.
+unsafe fn get_values<T>(
+    c: fmi2Component,
+    f: Function,
+    vr: *const fmi2ValueReference,
+    nvr: usize,
+    value: *mut T,
+    get: fn(&mut Instance, &[u32], &mut [T]) -> Status,
+) -> fmi2Status {
+    let body = |inst: &mut Instance| {
+        // SAFETY: by the contract `vr` holds `nvr` value references.
+        let Some(vrs) = (unsafe { in_slice(vr, nvr) }) else { return null_argument(inst, f, "vr", nvr) };
+        // SAFETY: by the contract `value` has room for `nvr` values.
+        let Some(values) = (unsafe { out_slice(value, nvr) }) else { return null_argument(inst, f, "value", nvr) };
+        get(inst, vrs, values)
+    };
+    // SAFETY: forwarded contract.
+    unsafe { guarded(c, f, body) }
+}
+
+/// fmi2SetReal, fmi2SetInteger, fmi2SetBoolean.
+///
+/// # Safety
+/// As [`guarded`], and `vr` and `value` hold `nvr` elements.
+unsafe fn set_values<T>(
+    c: fmi2Component,
+    f: Function,
+    vr: *const fmi2ValueReference,
+    nvr: usize,
+    value: *const T,
+    set: fn(&mut Instance, &[u32], &[T]) -> Status,
+) -> fmi2Status {
+    let body = |inst: &mut Instance| {
+        // SAFETY: by the contract `vr` holds `nvr` value references.
+        let Some(vrs) = (unsafe { in_slice(vr, nvr) }) else { return null_argument(inst, f, "vr", nvr) };
+        // SAFETY: by the contract `value` holds `nvr` values.
+        let Some(values) = (unsafe { in_slice(value, nvr) }) else { return null_argument(inst, f, "value", nvr) };
+        set(inst, vrs, values)
+    };
+    // SAFETY: forwarded contract.
+    unsafe { guarded(c, f, body) }
+}
+
+/// fmi2GetString, fmi2SetString: the value references are checked (there
+/// are no String variables, so any is an error); the values are not touched.
+///
+/// # Safety
+/// As [`guarded`], and `vr` holds `nvr` elements.
+unsafe fn string_values(c: fmi2Component, f: Function, vr: *const fmi2ValueReference, nvr: usize, value_is_null: bool) -> fmi2Status {
+    let body = |inst: &mut Instance| {
+        // SAFETY: by the contract `vr` holds `nvr` value references.
+        let Some(vrs) = (unsafe { in_slice(vr, nvr) }) else { return null_argument(inst, f, "vr", nvr) };
+        if nvr > 0 && value_is_null {
+            return null_argument(inst, f, "value", nvr);
+        }
+        inst.string_access(f, vrs)
+    };
+    // SAFETY: forwarded contract.
+    unsafe { guarded(c, f, body) }
+}
+
+// ---------------------------------------------------------------------------
+// Common functions.
+
+#[no_mangle]
+pub extern "C" fn fmi2GetTypesPlatform() -> *const c_char {
+    fmi2TypesPlatform.as_ptr().cast()
+}
+
+#[no_mangle]
+pub extern "C" fn fmi2GetVersion() -> *const c_char {
+    fmi2Version.as_ptr().cast()
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2SetDebugLogging(
+    c: fmi2Component,
+    loggingOn: fmi2Boolean,
+    nCategories: usize,
+    categories: *const fmi2String,
+) -> fmi2Status {
+    const F: Function = Function::SetDebugLogging;
+    let body = |inst: &mut Instance| {
+        // SAFETY: by the contract `categories` holds `nCategories` strings.
+        let Some(ptrs) = (unsafe { in_slice(categories, nCategories) }) else {
+            return null_argument(inst, F, "categories", nCategories);
+        };
+        let mut names = Vec::with_capacity(ptrs.len());
+        for (i, &p) in ptrs.iter().enumerate() {
+            if p.is_null() {
+                return inst.error(F, format!("categories[{i}] is NULL"));
+            }
+            // SAFETY: a non-NULL category is a NUL-terminated string (contract).
+            names.push(unsafe { CStr::from_ptr(p) });
+        }
+        inst.set_debug_logging(loggingOn != 0, &names)
+    };
+    // SAFETY: the FMI contract (module documentation).
+    unsafe { guarded(c, F, body) }
+}
+
+/// The body of fmi2Instantiate; None refuses (after logging, if possible).
+///
+/// # Safety
+/// The FMI contract of fmi2Instantiate: the strings are NULL or
+/// NUL-terminated, `functions` is NULL or points to the callbacks.
+unsafe fn instantiate(
+    instance_name: fmi2String,
+    fmu_type: fmi2Type,
+    guid: fmi2String,
+    functions: *const fmi2CallbackFunctions,
+    logging_on: bool,
+) -> Option<Box<Instance>> {
+    if functions.is_null() || !functions.is_aligned() {
+        return None; // no logger to say why
+    }
+    // SAFETY: non-NULL and aligned; by the contract the callbacks struct.
+    let functions = unsafe { &*functions };
+    let name: Option<CString> = (!instance_name.is_null()).then(|| {
+        // SAFETY: a non-NULL instanceName is a NUL-terminated string (contract).
+        unsafe { CStr::from_ptr(instance_name) }.to_owned()
+    });
+    let log_name = name.clone().unwrap_or_else(|| c"?".to_owned());
+    // Without a logger no error could ever be reported: refused.
+    let log = Logger::from_callback(functions.logger, functions.componentEnvironment, log_name, logging_on)?;
+    let refuse = |message: String| {
+        log.status(Status::Error, &format!("fmi2Instantiate: {message}"));
+        None
+    };
+    if name.as_ref().is_none_or(|n| n.to_bytes().iter().all(u8::is_ascii_whitespace)) {
+        return refuse("instanceName must be a non-empty string".into());
+    }
+    #[allow(non_upper_case_globals)]
+    match fmu_type {
+        fmi2Type_fmi2CoSimulation => {}
+        fmi2Type_fmi2ModelExchange => {
+            return refuse("this FMU implements Co-Simulation only: fmuType fmi2ModelExchange is refused".into())
+        }
+        other => return refuse(format!("fmuType {other} is neither fmi2ModelExchange nor fmi2CoSimulation")),
+    }
+    if guid.is_null() {
+        return refuse("fmuGUID is NULL".into());
+    }
+    // SAFETY: a non-NULL GUID is a NUL-terminated string (contract).
+    let given = unsafe { CStr::from_ptr(guid) };
+    if given != GUID {
+        return refuse(format!(
+            "fmuGUID {} does not match {} of this binary: the modelDescription.xml and the binary come from different builds",
+            given.to_string_lossy(),
+            GUID.to_string_lossy()
+        ));
+    }
+    Some(Box::new(Instance::new(log)))
+}
+
+/// `fmuResourceLocation` is not used (the FMU has no resources) and
+/// `visible` does not apply (no user interface); the memory callbacks are
+/// ignored, as canNotUseMemoryManagementFunctions = true announces.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2Instantiate(
+    instanceName: fmi2String,
+    fmuType: fmi2Type,
+    fmuGUID: fmi2String,
+    _fmuResourceLocation: fmi2String,
+    functions: *const fmi2CallbackFunctions,
+    _visible: fmi2Boolean,
+    loggingOn: fmi2Boolean,
+) -> fmi2Component {
+    // SAFETY: the FMI contract of fmi2Instantiate, forwarded.
+    let made = catch_unwind(|| unsafe { instantiate(instanceName, fmuType, fmuGUID, functions, loggingOn != 0) });
+    match made {
+        Ok(Some(inst)) => Box::into_raw(inst).cast(),
+        // A panic here has no instance to poison: the importer gets NULL.
+        Ok(None) | Err(_) => ptr::null_mut(),
+    }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2FreeInstance(c: fmi2Component) {
+    // SAFETY: the FMI contract: `c` is NULL or a live instance, freed once.
+    let Some(inst) = (unsafe { instance(c) }) else { return };
+    let _ = catch_unwind(AssertUnwindSafe(|| {
+        if inst.enter(Function::FreeInstance).is_err() {
+            return;
+        }
+        inst.clear_magic();
+        // SAFETY: `c` came from Box::into_raw in fmi2Instantiate; `inst` is
+        // not used after this point, and the importer frees an instance once.
+        drop(unsafe { Box::from_raw(c.cast::<Instance>()) });
+    }));
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2SetupExperiment(
+    c: fmi2Component,
+    toleranceDefined: fmi2Boolean,
+    tolerance: fmi2Real,
+    startTime: fmi2Real,
+    stopTimeDefined: fmi2Boolean,
+    stopTime: fmi2Real,
+) -> fmi2Status {
+    let body = |inst: &mut Instance| {
+        inst.setup_experiment((toleranceDefined != 0).then_some(tolerance), startTime, (stopTimeDefined != 0).then_some(stopTime))
+    };
+    // SAFETY: the FMI contract (module documentation).
+    unsafe { guarded(c, Function::SetupExperiment, body) }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2EnterInitializationMode(c: fmi2Component) -> fmi2Status {
+    // SAFETY: the FMI contract (module documentation).
+    unsafe { guarded(c, Function::EnterInitializationMode, Instance::enter_initialization_mode) }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2ExitInitializationMode(c: fmi2Component) -> fmi2Status {
+    // SAFETY: the FMI contract (module documentation).
+    unsafe { guarded(c, Function::ExitInitializationMode, Instance::exit_initialization_mode) }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2Terminate(c: fmi2Component) -> fmi2Status {
+    // SAFETY: the FMI contract (module documentation).
+    unsafe { guarded(c, Function::Terminate, Instance::terminate) }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2Reset(c: fmi2Component) -> fmi2Status {
+    // SAFETY: the FMI contract (module documentation).
+    unsafe { guarded(c, Function::Reset, Instance::reset) }
+}
+
+// ---------------------------------------------------------------------------
+// Values.
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetReal(c: fmi2Component, vr: *const fmi2ValueReference, nvr: usize, value: *mut fmi2Real) -> fmi2Status {
+    // SAFETY: the FMI contract (module documentation).
+    unsafe { get_values(c, Function::GetReal, vr, nvr, value, Instance::get_real) }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetInteger(c: fmi2Component, vr: *const fmi2ValueReference, nvr: usize, value: *mut fmi2Integer) -> fmi2Status {
+    // SAFETY: the FMI contract (module documentation).
+    unsafe { get_values(c, Function::GetInteger, vr, nvr, value, Instance::get_integer) }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetBoolean(c: fmi2Component, vr: *const fmi2ValueReference, nvr: usize, value: *mut fmi2Boolean) -> fmi2Status {
+    // SAFETY: the FMI contract (module documentation).
+    unsafe { get_values(c, Function::GetBoolean, vr, nvr, value, Instance::get_boolean) }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetString(c: fmi2Component, vr: *const fmi2ValueReference, nvr: usize, value: *mut fmi2String) -> fmi2Status {
+    // SAFETY: the FMI contract (module documentation).
+    unsafe { string_values(c, Function::GetString, vr, nvr, value.is_null()) }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2SetReal(c: fmi2Component, vr: *const fmi2ValueReference, nvr: usize, value: *const fmi2Real) -> fmi2Status {
+    // SAFETY: the FMI contract (module documentation).
+    unsafe { set_values(c, Function::SetReal, vr, nvr, value, Instance::set_real) }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2SetInteger(c: fmi2Component, vr: *const fmi2ValueReference, nvr: usize, value: *const fmi2Integer) -> fmi2Status {
+    // SAFETY: the FMI contract (module documentation).
+    unsafe { set_values(c, Function::SetInteger, vr, nvr, value, Instance::set_integer) }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2SetBoolean(c: fmi2Component, vr: *const fmi2ValueReference, nvr: usize, value: *const fmi2Boolean) -> fmi2Status {
+    // SAFETY: the FMI contract (module documentation).
+    unsafe { set_values(c, Function::SetBoolean, vr, nvr, value, Instance::set_boolean) }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2SetString(c: fmi2Component, vr: *const fmi2ValueReference, nvr: usize, value: *const fmi2String) -> fmi2Status {
+    // SAFETY: the FMI contract (module documentation).
+    unsafe { string_values(c, Function::SetString, vr, nvr, value.is_null()) }
+}
+
+// ---------------------------------------------------------------------------
+// FMU state.
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetFMUstate(c: fmi2Component, FMUstate: *mut fmi2FMUstate) -> fmi2Status {
+    const F: Function = Function::GetFMUstate;
+    let body = |inst: &mut Instance| {
+        if FMUstate.is_null() || !FMUstate.is_aligned() {
+            return inst.error(F, "argument FMUstate is NULL");
+        }
+        // SAFETY: non-NULL and aligned; by the contract a writable pointer.
+        let slot = unsafe { &mut *FMUstate };
+        if slot.is_null() {
+            *slot = Box::into_raw(Box::new(StateBox::new(inst.run.clone()))).cast();
+            return Status::Ok;
+        }
+        // A non-NULL *FMUstate is a state returned before, to be reused.
+        // SAFETY: by the contract a live state of this FMU.
+        match unsafe { state_box(*slot) } {
+            Some(b) => {
+                b.run = inst.run.clone();
+                Status::Ok
+            }
+            None => inst.error(F, "*FMUstate is neither NULL nor a state of this FMU"),
+        }
+    };
+    // SAFETY: the FMI contract (module documentation).
+    unsafe { guarded(c, F, body) }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2SetFMUstate(c: fmi2Component, FMUstate: fmi2FMUstate) -> fmi2Status {
+    const F: Function = Function::SetFMUstate;
+    let body = |inst: &mut Instance| {
+        // SAFETY: by the contract NULL or a live state of this FMU.
+        match unsafe { state_box(FMUstate) } {
+            Some(b) => {
+                inst.restore(&b.run);
+                Status::Ok
+            }
+            None => inst.error(F, "FMUstate is NULL or not a state of this FMU"),
+        }
+    };
+    // SAFETY: the FMI contract (module documentation).
+    unsafe { guarded(c, F, body) }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2FreeFMUstate(c: fmi2Component, FMUstate: *mut fmi2FMUstate) -> fmi2Status {
+    const F: Function = Function::FreeFMUstate;
+    let body = |inst: &mut Instance| {
+        // Freeing nothing is fine, like free(NULL).
+        if FMUstate.is_null() || !FMUstate.is_aligned() {
+            return Status::Ok;
+        }
+        // SAFETY: non-NULL and aligned; by the contract a writable pointer.
+        let slot = unsafe { &mut *FMUstate };
+        if slot.is_null() {
+            return Status::Ok;
+        }
+        // SAFETY: by the contract a live state of this FMU.
+        let Some(b) = (unsafe { state_box(*slot) }) else {
+            return inst.error(F, "*FMUstate is not a state of this FMU");
+        };
+        b.clear_magic();
+        // SAFETY: the pointer came from Box::into_raw in fmi2GetFMUstate or
+        // fmi2DeSerializeFMUstate; `b` is not used after this point.
+        drop(unsafe { Box::from_raw(slot.cast::<StateBox>()) });
+        *slot = ptr::null_mut();
+        Status::Ok
+    };
+    // SAFETY: the FMI contract (module documentation).
+    unsafe { guarded(c, F, body) }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2SerializedFMUstateSize(c: fmi2Component, FMUstate: fmi2FMUstate, size: *mut usize) -> fmi2Status {
+    const F: Function = Function::SerializedFMUstateSize;
+    let body = |inst: &mut Instance| {
+        // SAFETY: by the contract NULL or a live state of this FMU.
+        let Some(b) = (unsafe { state_box(FMUstate) }) else {
+            return inst.error(F, "FMUstate is NULL or not a state of this FMU");
+        };
+        // SAFETY: by the contract `size` is NULL or writable.
+        let Some(out) = (unsafe { out_slice(size, 1) }) else { return null_argument(inst, F, "size", 1) };
+        out[0] = fmu_state::serialize(&b.run).len();
+        Status::Ok
+    };
+    // SAFETY: the FMI contract (module documentation).
+    unsafe { guarded(c, F, body) }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2SerializeFMUstate(c: fmi2Component, FMUstate: fmi2FMUstate, serializedState: *mut fmi2Byte, size: usize) -> fmi2Status {
+    const F: Function = Function::SerializeFMUstate;
+    let body = |inst: &mut Instance| {
+        // SAFETY: by the contract NULL or a live state of this FMU.
+        let Some(b) = (unsafe { state_box(FMUstate) }) else {
+            return inst.error(F, "FMUstate is NULL or not a state of this FMU");
+        };
+        let bytes = fmu_state::serialize(&b.run);
+        if size < bytes.len() {
+            return inst.error(F, format!("size = {size} is too small: the state needs {} bytes (fmi2SerializedFMUstateSize)", bytes.len()));
+        }
+        // SAFETY: by the contract `serializedState` has room for `size` bytes.
+        let Some(out) = (unsafe { out_slice(serializedState.cast::<u8>(), bytes.len()) }) else {
+            return null_argument(inst, F, "serializedState", size);
+        };
+        out.copy_from_slice(&bytes);
+        Status::Ok
+    };
+    // SAFETY: the FMI contract (module documentation).
+    unsafe { guarded(c, F, body) }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2DeSerializeFMUstate(
+    c: fmi2Component,
+    serializedState: *const fmi2Byte,
+    size: usize,
+    FMUstate: *mut fmi2FMUstate,
+) -> fmi2Status {
+    const F: Function = Function::DeSerializeFMUstate;
+    let body = |inst: &mut Instance| {
+        // SAFETY: by the contract `serializedState` holds `size` bytes.
+        let Some(bytes) = (unsafe { in_slice(serializedState.cast::<u8>(), size) }) else {
+            return null_argument(inst, F, "serializedState", size);
+        };
+        if FMUstate.is_null() || !FMUstate.is_aligned() {
+            return inst.error(F, "argument FMUstate is NULL");
+        }
+        let run = match fmu_state::deserialize(bytes) {
+            Ok(run) => run,
+            Err(e) => return inst.error(F, format!("state refused: {e}")),
+        };
+        // SAFETY: non-NULL and aligned; by the contract a writable pointer.
+        let slot = unsafe { &mut *FMUstate };
+        if slot.is_null() {
+            *slot = Box::into_raw(Box::new(StateBox::new(run))).cast();
+            return Status::Ok;
+        }
+        // SAFETY: by the contract a live state of this FMU, to be reused.
+        match unsafe { state_box(*slot) } {
+            Some(b) => {
+                b.run = run;
+                Status::Ok
+            }
+            None => inst.error(F, "*FMUstate is neither NULL nor a state of this FMU"),
+        }
+    };
+    // SAFETY: the FMI contract (module documentation).
+    unsafe { guarded(c, F, body) }
+}
+
+// ---------------------------------------------------------------------------
+// Capabilities this FMU does not have: refused with the reason.
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetDirectionalDerivative(
+    c: fmi2Component,
+    _vUnknown_ref: *const fmi2ValueReference,
+    _nUnknown: usize,
+    _vKnown_ref: *const fmi2ValueReference,
+    _nKnown: usize,
+    _dvKnown: *const fmi2Real,
+    _dvUnknown: *mut fmi2Real,
+) -> fmi2Status {
+    const F: Function = Function::GetDirectionalDerivative;
+    // SAFETY: the FMI contract (module documentation).
+    unsafe { guarded(c, F, |inst| inst.error(F, "not supported: the FMU declares providesDirectionalDerivative = false")) }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2SetRealInputDerivatives(
+    c: fmi2Component,
+    _vr: *const fmi2ValueReference,
+    _nvr: usize,
+    _order: *const fmi2Integer,
+    _value: *const fmi2Real,
+) -> fmi2Status {
+    const F: Function = Function::SetRealInputDerivatives;
+    // SAFETY: the FMI contract (module documentation).
+    unsafe { guarded(c, F, |inst| inst.error(F, "not supported: the FMU declares canInterpolateInputs = false (inputs hold over each step)")) }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetRealOutputDerivatives(
+    c: fmi2Component,
+    _vr: *const fmi2ValueReference,
+    _nvr: usize,
+    _order: *const fmi2Integer,
+    _value: *mut fmi2Real,
+) -> fmi2Status {
+    const F: Function = Function::GetRealOutputDerivatives;
+    // SAFETY: the FMI contract (module documentation).
+    unsafe { guarded(c, F, |inst| inst.error(F, "not supported: the FMU declares maxOutputDerivativeOrder = 0")) }
+}
+
+// ---------------------------------------------------------------------------
+// Stepping and status.
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2DoStep(
+    c: fmi2Component,
+    currentCommunicationPoint: fmi2Real,
+    communicationStepSize: fmi2Real,
+    _noSetFMUStatePriorToCurrentPoint: fmi2Boolean,
+) -> fmi2Status {
+    // SAFETY: the FMI contract (module documentation).
+    unsafe { guarded(c, Function::DoStep, |inst| inst.do_step(currentCommunicationPoint, communicationStepSize)) }
+}
+
+/// Allowed only in StepInProgress, which this synchronous FMU never enters,
+/// so the state check always answers.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2CancelStep(c: fmi2Component) -> fmi2Status {
+    const F: Function = Function::CancelStep;
+    // SAFETY: the FMI contract (module documentation).
+    unsafe { guarded(c, F, |inst| inst.error(F, "there is no asynchronous step to cancel")) }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetStatus(c: fmi2Component, s: fmi2StatusKind, value: *mut fmi2Status) -> fmi2Status {
+    const F: Function = Function::GetStatus;
+    let body = |inst: &mut Instance| {
+        if value.is_null() {
+            return null_argument(inst, F, "value", 1);
+        }
+        inst.get_status(F, s)
+    };
+    // SAFETY: the FMI contract (module documentation).
+    unsafe { guarded(c, F, body) }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetRealStatus(c: fmi2Component, s: fmi2StatusKind, value: *mut fmi2Real) -> fmi2Status {
+    const F: Function = Function::GetRealStatus;
+    let body = |inst: &mut Instance| {
+        // SAFETY: by the contract `value` is NULL or writable.
+        let Some(out) = (unsafe { out_slice(value, 1) }) else { return null_argument(inst, F, "value", 1) };
+        match inst.get_real_status(s) {
+            Ok(x) => {
+                out[0] = x;
+                Status::Ok
+            }
+            Err(status) => status,
+        }
+    };
+    // SAFETY: the FMI contract (module documentation).
+    unsafe { guarded(c, F, body) }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetIntegerStatus(c: fmi2Component, s: fmi2StatusKind, value: *mut fmi2Integer) -> fmi2Status {
+    const F: Function = Function::GetIntegerStatus;
+    let body = |inst: &mut Instance| {
+        if value.is_null() {
+            return null_argument(inst, F, "value", 1);
+        }
+        inst.get_status(F, s)
+    };
+    // SAFETY: the FMI contract (module documentation).
+    unsafe { guarded(c, F, body) }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetBooleanStatus(c: fmi2Component, s: fmi2StatusKind, value: *mut fmi2Boolean) -> fmi2Status {
+    const F: Function = Function::GetBooleanStatus;
+    let body = |inst: &mut Instance| {
+        // SAFETY: by the contract `value` is NULL or writable.
+        let Some(out) = (unsafe { out_slice(value, 1) }) else { return null_argument(inst, F, "value", 1) };
+        match inst.get_boolean_status(s) {
+            Ok(b) => {
+                out[0] = fmi2Boolean::from(b);
+                Status::Ok
+            }
+            Err(status) => status,
+        }
+    };
+    // SAFETY: the FMI contract (module documentation).
+    unsafe { guarded(c, F, body) }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetStringStatus(c: fmi2Component, s: fmi2StatusKind, value: *mut fmi2String) -> fmi2Status {
+    const F: Function = Function::GetStringStatus;
+    let body = |inst: &mut Instance| {
+        if value.is_null() {
+            return null_argument(inst, F, "value", 1);
+        }
+        inst.get_status(F, s)
+    };
+    // SAFETY: the FMI contract (module documentation).
+    unsafe { guarded(c, F, body) }
+}
+
+// ---------------------------------------------------------------------------
+// Every signature checked against the function types of the FMI headers
+// (through fmi-sys): a mismatch is a compile error, not a crash in the importer.
+
+const _: fmi2GetTypesPlatformTYPE = Some(fmi2GetTypesPlatform);
+const _: fmi2GetVersionTYPE = Some(fmi2GetVersion);
+const _: fmi2SetDebugLoggingTYPE = Some(fmi2SetDebugLogging);
+const _: fmi2InstantiateTYPE = Some(fmi2Instantiate);
+const _: fmi2FreeInstanceTYPE = Some(fmi2FreeInstance);
+const _: fmi2SetupExperimentTYPE = Some(fmi2SetupExperiment);
+const _: fmi2EnterInitializationModeTYPE = Some(fmi2EnterInitializationMode);
+const _: fmi2ExitInitializationModeTYPE = Some(fmi2ExitInitializationMode);
+const _: fmi2TerminateTYPE = Some(fmi2Terminate);
+const _: fmi2ResetTYPE = Some(fmi2Reset);
+const _: fmi2GetRealTYPE = Some(fmi2GetReal);
+const _: fmi2GetIntegerTYPE = Some(fmi2GetInteger);
+const _: fmi2GetBooleanTYPE = Some(fmi2GetBoolean);
+const _: fmi2GetStringTYPE = Some(fmi2GetString);
+const _: fmi2SetRealTYPE = Some(fmi2SetReal);
+const _: fmi2SetIntegerTYPE = Some(fmi2SetInteger);
+const _: fmi2SetBooleanTYPE = Some(fmi2SetBoolean);
+const _: fmi2SetStringTYPE = Some(fmi2SetString);
+const _: fmi2GetFMUstateTYPE = Some(fmi2GetFMUstate);
+const _: fmi2SetFMUstateTYPE = Some(fmi2SetFMUstate);
+const _: fmi2FreeFMUstateTYPE = Some(fmi2FreeFMUstate);
+const _: fmi2SerializedFMUstateSizeTYPE = Some(fmi2SerializedFMUstateSize);
+const _: fmi2SerializeFMUstateTYPE = Some(fmi2SerializeFMUstate);
+const _: fmi2DeSerializeFMUstateTYPE = Some(fmi2DeSerializeFMUstate);
+const _: fmi2GetDirectionalDerivativeTYPE = Some(fmi2GetDirectionalDerivative);
+const _: fmi2SetRealInputDerivativesTYPE = Some(fmi2SetRealInputDerivatives);
+const _: fmi2GetRealOutputDerivativesTYPE = Some(fmi2GetRealOutputDerivatives);
+const _: fmi2DoStepTYPE = Some(fmi2DoStep);
+const _: fmi2CancelStepTYPE = Some(fmi2CancelStep);
+const _: fmi2GetStatusTYPE = Some(fmi2GetStatus);
+const _: fmi2GetRealStatusTYPE = Some(fmi2GetRealStatus);
+const _: fmi2GetIntegerStatusTYPE = Some(fmi2GetIntegerStatus);
+const _: fmi2GetBooleanStatusTYPE = Some(fmi2GetBooleanStatus);
+const _: fmi2GetStringStatusTYPE = Some(fmi2GetStringStatus);

@@ -1,0 +1,427 @@
+//! FMU states: the boxed snapshots behind `fmi2FMUstate` pointers and their
+//! byte format for fmi2SerializeFMUstate / fmi2DeSerializeFMUstate.
+//!
+//! The byte format wraps `Simulation::serialize` (which has its own tag,
+//! version and length, and refuses other parameters) with the FMI-side state
+//! the simulation does not know: the state-machine state, the parameters and
+//! inputs as set through FMI (a state may be taken before any simulation
+//! exists), the experiment set-up, the time and the terminated flag.
+//!
+//! Layout, little-endian:
+//!
+//! | bytes | content |
+//! |---|---|
+//! | 8 | magic `MBPTfmu2` |
+//! | 4 | format version |
+//! | 8 | total length, checksum included |
+//! | 2 + n | GUID of the model description |
+//! | 1 | state-machine state |
+//! | per parameter and input, in model-description order: 4 + 1 + 8 | value reference, type tag, value |
+//! | 1 + 8, 8, 1 + 8 | tolerance (flag, value), start time, stop time (flag, value) |
+//! | 8 | time |
+//! | 1 | terminated |
+//! | 1 (+ 8 + n) | simulation present (its length and bytes) |
+//! | 8 | FNV-1a 64 checksum of everything before |
+//!
+//! Decoding trusts nothing: every length, tag, enumeration index, Boolean
+//! and number is checked, and any failure is an error, never a panic.
+
+use super::generated::{BooleanVar, Causality, IntegerVar, RealVar, Var, VarInfo, GUID, VARIABLES};
+use super::instance::{Experiment, Run, TIME_TOLERANCE};
+use super::state_machine::State;
+use super::variables::*;
+use crate::model::params::Parameters;
+use crate::simulation::{Inputs, Simulation};
+
+const MAGIC: [u8; 8] = *b"MBPTfmu2";
+const VERSION: u32 = 1;
+const TAG_REAL: u8 = 1;
+const TAG_INTEGER: u8 = 2;
+const TAG_BOOLEAN: u8 = 3;
+
+/// What an `fmi2FMUstate` points to. `repr(C)` keeps `magic` first, where
+/// `api.rs` checks it before trusting the rest.
+#[repr(C)]
+pub(crate) struct StateBox {
+    magic: u64,
+    pub(crate) run: Run,
+}
+
+const BOX_MAGIC: u64 = u64::from_le_bytes(*b"MBPTstat");
+
+impl StateBox {
+    pub(crate) fn new(run: Run) -> StateBox {
+        StateBox { magic: BOX_MAGIC, run }
+    }
+    pub(crate) fn has_valid_magic(&self) -> bool {
+        self.magic == BOX_MAGIC
+    }
+    /// Makes a freed state recognisable for as long as its memory is not reused.
+    pub(crate) fn clear_magic(&mut self) {
+        self.magic = 0;
+    }
+}
+
+fn fnv1a(bytes: &[u8]) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for &b in bytes {
+        h ^= u64::from(b);
+        h = h.wrapping_mul(0x0100_0000_01b3);
+    }
+    h
+}
+
+/// The variables a state carries: what the importer can set.
+fn saved() -> impl Iterator<Item = &'static VarInfo> {
+    VARIABLES.iter().filter(|v| matches!(v.causality, Causality::Parameter | Causality::Input))
+}
+
+pub(crate) fn serialize(run: &Run) -> Vec<u8> {
+    let mut out = Vec::with_capacity(512);
+    out.extend_from_slice(&MAGIC);
+    out.extend_from_slice(&VERSION.to_le_bytes());
+    out.extend_from_slice(&0u64.to_le_bytes()); // length, patched below
+    let guid = GUID.to_bytes();
+    out.extend_from_slice(&(guid.len() as u16).to_le_bytes());
+    out.extend_from_slice(guid);
+    out.push(run.state.code());
+    for info in saved() {
+        out.extend_from_slice(&info.vr.to_le_bytes());
+        match info.var {
+            Var::Real(v) => {
+                let x = match v {
+                    RealVar::Parameter(v) => (real_parameter(v).get)(&run.params),
+                    RealVar::Input(v) => (real_input(v).get)(&run.inputs),
+                    RealVar::Output(_) | RealVar::Calculated(_) => unreachable!("only parameters and inputs are saved"),
+                };
+                out.push(TAG_REAL);
+                out.extend_from_slice(&x.to_le_bytes());
+            }
+            Var::Integer(v) => {
+                let i = match v {
+                    IntegerVar::Parameter(v) => (integer_parameter(v).get)(&run.params),
+                    IntegerVar::Input(v) => (integer_input(v).get)(&run.inputs),
+                    IntegerVar::Output(_) | IntegerVar::Calculated(_) => unreachable!("only parameters and inputs are saved"),
+                };
+                out.push(TAG_INTEGER);
+                out.extend_from_slice(&i64::from(i).to_le_bytes());
+            }
+            Var::Boolean(v) => {
+                let b = match v {
+                    BooleanVar::Parameter(v) => (boolean_parameter(v).get)(&run.params),
+                    BooleanVar::Input(v) => (boolean_input(v).get)(&run.inputs),
+                    BooleanVar::Output(_) | BooleanVar::Calculated(_) => unreachable!("only parameters and inputs are saved"),
+                };
+                out.push(TAG_BOOLEAN);
+                out.extend_from_slice(&u64::from(b).to_le_bytes());
+            }
+        }
+    }
+    let e = &run.experiment;
+    out.push(u8::from(e.tolerance.is_some()));
+    out.extend_from_slice(&e.tolerance.unwrap_or(0.0).to_le_bytes());
+    out.extend_from_slice(&e.start_time.to_le_bytes());
+    out.push(u8::from(e.stop_time.is_some()));
+    out.extend_from_slice(&e.stop_time.unwrap_or(0.0).to_le_bytes());
+    out.extend_from_slice(&run.time.to_le_bytes());
+    out.push(u8::from(run.terminated));
+    match &run.sim {
+        None => out.push(0),
+        Some(sim) => {
+            out.push(1);
+            let mut bytes = Vec::new();
+            sim.serialize(&mut bytes);
+            out.extend_from_slice(&(bytes.len() as u64).to_le_bytes());
+            out.extend_from_slice(&bytes);
+        }
+    }
+    let total = (out.len() + 8) as u64;
+    out[12..20].copy_from_slice(&total.to_le_bytes());
+    let sum = fnv1a(&out);
+    out.extend_from_slice(&sum.to_le_bytes());
+    out
+}
+
+struct Reader<'a> {
+    bytes: &'a [u8],
+    pos: usize,
+}
+
+impl<'a> Reader<'a> {
+    fn take(&mut self, n: usize, what: &str) -> Result<&'a [u8], String> {
+        let end = self.pos.checked_add(n).filter(|&e| e <= self.bytes.len()).ok_or_else(|| format!("truncated at {what}"))?;
+        let s = &self.bytes[self.pos..end];
+        self.pos = end;
+        Ok(s)
+    }
+    fn array<const N: usize>(&mut self, what: &str) -> Result<[u8; N], String> {
+        let s = self.take(N, what)?;
+        let mut a = [0u8; N];
+        a.copy_from_slice(s);
+        Ok(a)
+    }
+    fn u8(&mut self, what: &str) -> Result<u8, String> {
+        Ok(self.array::<1>(what)?[0])
+    }
+    fn flag(&mut self, what: &str) -> Result<bool, String> {
+        match self.u8(what)? {
+            0 => Ok(false),
+            1 => Ok(true),
+            b => Err(format!("{what}: {b} is not a flag")),
+        }
+    }
+    fn u16(&mut self, what: &str) -> Result<u16, String> {
+        Ok(u16::from_le_bytes(self.array(what)?))
+    }
+    fn u32(&mut self, what: &str) -> Result<u32, String> {
+        Ok(u32::from_le_bytes(self.array(what)?))
+    }
+    fn u64(&mut self, what: &str) -> Result<u64, String> {
+        Ok(u64::from_le_bytes(self.array(what)?))
+    }
+    fn finite(&mut self, what: &str) -> Result<f64, String> {
+        let x = f64::from_le_bytes(self.array(what)?);
+        if x.is_finite() {
+            Ok(x)
+        } else {
+            Err(format!("{what} is not finite"))
+        }
+    }
+}
+
+/// Restores a state written by [`serialize`]; the message says what is wrong.
+pub(crate) fn deserialize(bytes: &[u8]) -> Result<Run, String> {
+    let mut r = Reader { bytes, pos: 0 };
+    if r.take(8, "the magic")? != MAGIC {
+        return Err("not a MovableBridgePowertrain FMU state (magic missing)".into());
+    }
+    let version = r.u32("the version")?;
+    if version != VERSION {
+        return Err(format!("FMU state format version {version}, this FMU reads version {VERSION}"));
+    }
+    let total = r.u64("the length")?;
+    if total != bytes.len() as u64 {
+        return Err(format!("the state is {} bytes but its header says {total}", bytes.len()));
+    }
+    let (body, sum) = bytes.split_at(bytes.len() - 8);
+    if fnv1a(body).to_le_bytes() != sum {
+        return Err("checksum mismatch: the state is corrupt".into());
+    }
+    let guid_len = r.u16("the GUID length")? as usize;
+    if r.take(guid_len, "the GUID")? != GUID.to_bytes() {
+        return Err("the state was saved by another FMU (GUID differs)".into());
+    }
+    let code = r.u8("the state")?;
+    let state = State::from_code(code)
+        .filter(|s| matches!(s, State::Instantiated | State::InitializationMode | State::StepComplete | State::StepFailed | State::Terminated | State::Error))
+        .ok_or_else(|| format!("state code {code} cannot be restored"))?;
+
+    let mut params = Parameters::default();
+    let mut inputs = Inputs::default();
+    for info in saved() {
+        let vr = r.u32("a value reference")?;
+        if vr != info.vr {
+            return Err(format!("expected {} (value reference {}), found value reference {vr}", info.name, info.vr));
+        }
+        let tag = r.u8("a type tag")?;
+        let raw = r.array::<8>(info.name)?;
+        let bad = || format!("{}: bad value", info.name);
+        match (info.var, tag) {
+            (Var::Real(v), TAG_REAL) => {
+                let x = f64::from_le_bytes(raw);
+                if !x.is_finite() {
+                    return Err(format!("{} is not finite", info.name));
+                }
+                match v {
+                    RealVar::Parameter(v) => (real_parameter(v).set)(&mut params, x),
+                    RealVar::Input(v) => (real_input(v).set)(&mut inputs, x),
+                    RealVar::Output(_) | RealVar::Calculated(_) => unreachable!("only parameters and inputs are saved"),
+                }
+            }
+            (Var::Integer(v), TAG_INTEGER) => {
+                let i = i32::try_from(i64::from_le_bytes(raw)).map_err(|_| bad())?;
+                match v {
+                    IntegerVar::Parameter(v) => {
+                        if !(integer_parameter(v).set)(&mut params, i) {
+                            return Err(format!("{} = {i} is not an item of its enumeration", info.name));
+                        }
+                    }
+                    IntegerVar::Input(v) => (integer_input(v).set)(&mut inputs, i),
+                    IntegerVar::Output(_) | IntegerVar::Calculated(_) => unreachable!("only parameters and inputs are saved"),
+                }
+            }
+            (Var::Boolean(v), TAG_BOOLEAN) => {
+                let b = match u64::from_le_bytes(raw) {
+                    0 => false,
+                    1 => true,
+                    _ => return Err(bad()),
+                };
+                match v {
+                    BooleanVar::Parameter(v) => (boolean_parameter(v).set)(&mut params, b),
+                    BooleanVar::Input(v) => (boolean_input(v).set)(&mut inputs, b),
+                    BooleanVar::Output(_) | BooleanVar::Calculated(_) => unreachable!("only parameters and inputs are saved"),
+                }
+            }
+            _ => return Err(format!("{}: type tag {tag} does not fit", info.name)),
+        }
+    }
+
+    let tolerance_defined = r.flag("the tolerance flag")?;
+    let tolerance = r.finite("the tolerance")?;
+    let start_time = r.finite("the start time")?;
+    let stop_defined = r.flag("the stop time flag")?;
+    let stop_time = r.finite("the stop time")?;
+    if tolerance_defined && tolerance <= 0.0 {
+        return Err("tolerance is not > 0".into());
+    }
+    if stop_defined && stop_time < start_time {
+        return Err("stop time before start time".into());
+    }
+    let experiment = Experiment {
+        tolerance: tolerance_defined.then_some(tolerance),
+        start_time,
+        stop_time: stop_defined.then_some(stop_time),
+    };
+    let time = r.finite("the time")?;
+    let terminated = r.flag("the terminated flag")?;
+    let sim = if r.flag("the simulation flag")? {
+        let len = usize::try_from(r.u64("the simulation length")?).map_err(|_| "simulation length too large".to_string())?;
+        let sim_bytes = r.take(len, "the simulation")?;
+        let sim = Simulation::deserialize(sim_bytes, &params).map_err(|e| format!("simulation state refused: {e}"))?;
+        if (sim.time() - time).abs() > TIME_TOLERANCE * time.abs().max(1.0) {
+            return Err(format!("the simulation is at t = {} but the FMU at t = {time}", sim.time()));
+        }
+        Some(sim)
+    } else {
+        None
+    };
+    let needs_sim = matches!(state, State::StepComplete | State::StepFailed | State::Terminated);
+    let forbids_sim = matches!(state, State::Instantiated | State::InitializationMode);
+    if (needs_sim && sim.is_none()) || (forbids_sim && sim.is_some()) {
+        return Err(format!("state {} and the presence of a simulation disagree", state.name()));
+    }
+    if r.pos != bytes.len() - 8 {
+        return Err("unexpected bytes before the checksum".into());
+    }
+    Ok(Run { state, params, inputs, experiment, time, sim, terminated })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A state taken before initialization: no simulation involved.
+    fn sample() -> Run {
+        let mut run = Run::start();
+        run.state = State::InitializationMode;
+        run.params.j1 = 0.3;
+        run.params.load_case = crate::LoadCase::BrakingAtFullSpeed;
+        run.params.brake.normalize = false;
+        run.inputs.drive_torque = -2.5;
+        run.inputs.emergency_stop = true;
+        run.experiment = Experiment { tolerance: Some(1e-8), start_time: 1.5, stop_time: Some(9.0) };
+        run.time = 1.5;
+        run
+    }
+
+    fn same(a: &Run, b: &Run) -> bool {
+        a.state == b.state && a.params == b.params && a.inputs == b.inputs && a.experiment == b.experiment && a.time == b.time && a.terminated == b.terminated && a.sim.is_none() == b.sim.is_none()
+    }
+
+    /// Rewrites the checksum, so that a test reaches the check after it.
+    fn reseal(mut bytes: Vec<u8>) -> Vec<u8> {
+        let n = bytes.len() - 8;
+        let sum = fnv1a(&bytes[..n]);
+        bytes[n..].copy_from_slice(&sum.to_le_bytes());
+        bytes
+    }
+
+    fn err(bytes: &[u8]) -> String {
+        deserialize(bytes).err().expect("refused")
+    }
+
+    #[test]
+    fn round_trip() {
+        let run = sample();
+        let bytes = serialize(&run);
+        assert_eq!(&bytes[..8], b"MBPTfmu2");
+        assert_eq!(u64::from_le_bytes(bytes[12..20].try_into().unwrap()), bytes.len() as u64);
+        let back = deserialize(&bytes).unwrap();
+        assert!(same(&run, &back));
+        let fresh = Run::start();
+        assert!(same(&fresh, &deserialize(&serialize(&fresh)).unwrap()));
+    }
+
+    #[test]
+    fn header_checks() {
+        let bytes = serialize(&sample());
+        let mut b = bytes.clone();
+        b[0] = b'X';
+        assert!(err(&b).contains("magic"));
+        let mut b = bytes.clone();
+        b[8..12].copy_from_slice(&2u32.to_le_bytes());
+        assert!(err(&reseal(b)).contains("version 2"));
+        assert!(err(&bytes[..bytes.len() - 1]).contains("header says"));
+        let mut longer = bytes.clone();
+        longer.push(0);
+        assert!(err(&longer).contains("header says"));
+        assert!(err(&bytes[..5]).contains("truncated"));
+        assert!(err(&[]).contains("truncated"));
+    }
+
+    #[test]
+    fn any_flipped_bit_is_refused() {
+        let bytes = serialize(&sample());
+        for i in 0..bytes.len() {
+            for bit in [0, 3, 7] {
+                let mut b = bytes.clone();
+                b[i] ^= 1 << bit;
+                assert!(deserialize(&b).is_err(), "byte {i} bit {bit}");
+            }
+        }
+    }
+
+    #[test]
+    fn contents_are_checked_behind_a_valid_checksum() {
+        let bytes = serialize(&sample());
+        let guid_at = 20 + 2;
+        let state_at = guid_at + GUID.to_bytes().len();
+        let mut b = bytes.clone();
+        b[guid_at + 1] ^= 1;
+        assert!(err(&reseal(b)).contains("GUID"));
+        let mut b = bytes.clone();
+        b[state_at] = State::Fatal.code();
+        assert!(err(&reseal(b)).contains("cannot be restored"));
+        // The first saved variable is loadCase: an index outside the enumeration.
+        let first_value = state_at + 1 + 4 + 1;
+        let mut b = bytes.clone();
+        b[first_value..first_value + 8].copy_from_slice(&7i64.to_le_bytes());
+        assert!(err(&reseal(b)).contains("loadCase = 7"));
+        // J1 (the fourth saved variable) as NaN.
+        let j1_value = state_at + 1 + 3 * 13 + 4 + 1;
+        let mut b = bytes.clone();
+        b[j1_value..j1_value + 8].copy_from_slice(&f64::NAN.to_le_bytes());
+        assert!(err(&reseal(b)).contains("J1 is not finite"));
+        // A wrong value reference.
+        let mut b = bytes.clone();
+        b[state_at + 1..state_at + 5].copy_from_slice(&999u32.to_le_bytes());
+        assert!(err(&reseal(b)).contains("found value reference 999"));
+    }
+
+    #[test]
+    fn state_and_simulation_presence_must_agree() {
+        let mut run = sample();
+        run.state = State::StepComplete; // claims a run but carries none
+        assert!(err(&serialize(&run)).contains("disagree"));
+        run.state = State::Error; // Error after refused parameters: no run
+        assert!(deserialize(&serialize(&run)).is_ok());
+    }
+
+    #[test]
+    fn state_box_magic() {
+        let mut b = StateBox::new(Run::start());
+        assert!(b.has_valid_magic());
+        b.clear_magic();
+        assert!(!b.has_valid_magic());
+    }
+}

@@ -1,0 +1,227 @@
+//! Messages to the importer's logger, per log category.
+//!
+//! Which messages are sent (FMI 2.0 §2.1.3 and §2.1.5):
+//! - a call that returns fmi2Warning, fmi2Discard, fmi2Error or fmi2Fatal
+//!   has "called the logger" with its reason, so these status categories are
+//!   on from fmi2Instantiate whatever `loggingOn` says (as in the Reference
+//!   FMUs); the importer may still switch them off by name, or all at once
+//!   with fmi2SetDebugLogging(fmi2False, 0, NULL);
+//! - debug messages (logEvents) are sent only when debug logging is on:
+//!   `loggingOn` of fmi2Instantiate, then fmi2SetDebugLogging, where
+//!   nCategories = 0 applies loggingOn to all categories and `logAll` names
+//!   them all.
+//!
+//! The logger is a C variadic function whose message is a printf format, so
+//! the text always goes as the argument of a fixed "%s", never as the format.
+//! FMI gives '#' a meaning in messages (`#r12#` names a variable), so a '#'
+//! of the text is doubled.
+
+use super::generated::LogCategory;
+use fmi_sys::fmi2::{fmi2CallbackLogger, fmi2ComponentEnvironment, fmi2Status, fmi2String};
+use std::ffi::{CStr, CString};
+
+/// The FMI status codes, ordered by severity.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+pub(crate) enum Status {
+    Ok,
+    /// No call of this FMU warns yet; the status and its category exist so
+    /// that the mapping to log categories is complete.
+    #[allow(dead_code)]
+    Warning,
+    Discard,
+    Error,
+    Fatal,
+}
+
+impl Status {
+    pub(crate) fn raw(self) -> fmi2Status {
+        use fmi_sys::fmi2::*;
+        match self {
+            Status::Ok => fmi2Status_fmi2OK,
+            Status::Warning => fmi2Status_fmi2Warning,
+            Status::Discard => fmi2Status_fmi2Discard,
+            Status::Error => fmi2Status_fmi2Error,
+            Status::Fatal => fmi2Status_fmi2Fatal,
+        }
+    }
+
+    /// The category a message of this status is filed under.
+    pub(crate) fn category(self) -> Option<LogCategory> {
+        match self {
+            Status::Ok => None,
+            Status::Warning => Some(LogCategory::LogStatusWarning),
+            Status::Discard => Some(LogCategory::LogStatusDiscard),
+            Status::Error => Some(LogCategory::LogStatusError),
+            Status::Fatal => Some(LogCategory::LogStatusFatal),
+        }
+    }
+}
+
+/// Whether a category is on at fmi2Instantiate. Exhaustive over the
+/// categories of the XML, so a new category needs a decision here.
+fn on_at_instantiate(cat: LogCategory, logging_on: bool) -> bool {
+    match cat {
+        LogCategory::LogStatusWarning
+        | LogCategory::LogStatusDiscard
+        | LogCategory::LogStatusError
+        | LogCategory::LogStatusFatal => true,
+        LogCategory::LogEvents | LogCategory::LogAll => logging_on,
+    }
+}
+
+/// Where messages go.
+pub(crate) enum Sink {
+    /// The importer's callback and its environment pointer.
+    C {
+        callback: unsafe extern "C" fn(fmi2ComponentEnvironment, fmi2String, fmi2Status, fmi2String, fmi2String, ...),
+        env: fmi2ComponentEnvironment,
+    },
+    /// Unit tests record the messages instead.
+    #[cfg(test)]
+    Capture(std::cell::RefCell<Vec<(Status, LogCategory, String)>>),
+}
+
+pub(crate) struct Logger {
+    sink: Sink,
+    instance_name: CString,
+    enabled: [bool; LogCategory::COUNT],
+}
+
+/// The message as the importer must receive it: '#' doubled, no NUL.
+pub(crate) fn escape(message: &str) -> CString {
+    let text = message.replace('#', "##").replace('\0', "\\0");
+    CString::new(text).expect("NUL bytes were replaced")
+}
+
+impl Logger {
+    pub(crate) fn new(sink: Sink, instance_name: CString, logging_on: bool) -> Logger {
+        let mut enabled = [false; LogCategory::COUNT];
+        for cat in LogCategory::ALL {
+            enabled[cat.index()] = on_at_instantiate(cat, logging_on);
+        }
+        Logger { sink, instance_name, enabled }
+    }
+
+    /// A logger from the importer's callbacks; None if there is no logger.
+    pub(crate) fn from_callback(logger: fmi2CallbackLogger, env: fmi2ComponentEnvironment, instance_name: CString, logging_on: bool) -> Option<Logger> {
+        logger.map(|callback| Logger::new(Sink::C { callback, env }, instance_name, logging_on))
+    }
+
+    pub(crate) fn is_enabled(&self, cat: LogCategory) -> bool {
+        self.enabled[cat.index()]
+    }
+
+    /// fmi2SetDebugLogging. All names are checked before any is applied, so
+    /// an unknown name changes nothing; the error names it.
+    pub(crate) fn set_debug_logging(&mut self, on: bool, categories: &[&CStr]) -> Result<(), String> {
+        if categories.is_empty() {
+            self.enabled = [on; LogCategory::COUNT];
+            return Ok(());
+        }
+        let mut chosen = Vec::with_capacity(categories.len());
+        for name in categories {
+            match LogCategory::from_name(name.to_bytes()) {
+                Some(cat) => chosen.push(cat),
+                None => {
+                    let known: Vec<String> = LogCategory::ALL.iter().map(|c| c.name().to_string_lossy().into_owned()).collect();
+                    return Err(format!(
+                        "unknown log category \"{}\" (this FMU has: {})",
+                        name.to_string_lossy(),
+                        known.join(", ")
+                    ));
+                }
+            }
+        }
+        for cat in chosen {
+            if cat == LogCategory::LogAll {
+                self.enabled = [on; LogCategory::COUNT];
+            } else {
+                self.enabled[cat.index()] = on;
+            }
+        }
+        Ok(())
+    }
+
+    /// Sends `message` if its category is on.
+    pub(crate) fn log(&self, status: Status, cat: LogCategory, message: &str) {
+        if !self.is_enabled(cat) {
+            return;
+        }
+        match &self.sink {
+            Sink::C { callback, env } => {
+                let text = escape(message);
+                // SAFETY: `callback` is the importer's fmi2CallbackLogger, which
+                // FMI requires to stay valid for the life of the instance; every
+                // pointer passed is a NUL-terminated string that lives until the
+                // call returns, and the fixed format "%s" consumes exactly the one
+                // string argument that follows it.
+                unsafe {
+                    callback(*env, self.instance_name.as_ptr(), status.raw(), cat.name().as_ptr(), c"%s".as_ptr(), text.as_ptr());
+                }
+            }
+            #[cfg(test)]
+            Sink::Capture(messages) => messages.borrow_mut().push((status, cat, message.to_string())),
+        }
+    }
+
+    /// A message filed under its status's category.
+    pub(crate) fn status(&self, status: Status, message: &str) {
+        if let Some(cat) = status.category() {
+            self.log(status, cat, message);
+        }
+    }
+
+    #[cfg(test)]
+    pub(crate) fn captured(&self) -> Vec<(Status, LogCategory, String)> {
+        match &self.sink {
+            Sink::Capture(m) => m.borrow().clone(),
+            Sink::C { .. } => Vec::new(),
+        }
+    }
+
+    #[cfg(test)]
+    pub(crate) fn capture(logging_on: bool) -> Logger {
+        Logger::new(Sink::Capture(Default::default()), c"test".into(), logging_on)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn status_categories_are_on_even_without_debug_logging() {
+        let log = Logger::capture(false);
+        log.status(Status::Error, "bad");
+        log.log(Status::Ok, LogCategory::LogEvents, "event");
+        assert_eq!(log.captured(), vec![(Status::Error, LogCategory::LogStatusError, "bad".to_string())]);
+    }
+
+    #[test]
+    fn debug_logging_switches_per_category_and_all() {
+        let mut log = Logger::capture(false);
+        log.set_debug_logging(true, &[c"logEvents"]).unwrap();
+        assert!(log.is_enabled(LogCategory::LogEvents));
+        log.set_debug_logging(false, &[]).unwrap();
+        assert!(LogCategory::ALL.iter().all(|&c| !log.is_enabled(c)));
+        log.set_debug_logging(true, &[c"logAll"]).unwrap();
+        assert!(LogCategory::ALL.iter().all(|&c| log.is_enabled(c)));
+        log.set_debug_logging(false, &[c"logStatusError"]).unwrap();
+        assert!(!log.is_enabled(LogCategory::LogStatusError));
+        assert!(log.is_enabled(LogCategory::LogEvents));
+    }
+
+    #[test]
+    fn unknown_category_is_refused_and_changes_nothing() {
+        let mut log = Logger::capture(false);
+        let err = log.set_debug_logging(true, &[c"logEvents", c"logNonsense"]).unwrap_err();
+        assert!(err.contains("logNonsense"), "{err}");
+        assert!(!log.is_enabled(LogCategory::LogEvents));
+    }
+
+    #[test]
+    fn hash_is_escaped_and_nul_cannot_truncate() {
+        assert_eq!(escape("a#b").as_bytes(), b"a##b");
+        assert_eq!(escape("a\0b").as_bytes(), b"a\\0b");
+    }
+}
