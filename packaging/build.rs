@@ -1,1 +1,276 @@
-fn main() {}
+//! Packs the FMU: `cargo build -p packaging --release` builds the cdylib with
+//! a nested cargo and zips it with the model description and documentation
+//! into `target/fmu/<modelIdentifier>.fmu`.
+//!
+//! Why a nested cargo: a build script cannot depend on a cdylib artifact of
+//! another workspace member on stable cargo, so this script asks cargo to
+//! build it, in its own target directory (`target/fmu-build`) so that the
+//! two cargo processes never wait for each other's build-directory lock.
+//!
+//! Flags passed through, since cargo does not tell a build script how it was
+//! invoked:
+//! - the profile: `--release` when the outer build's PROFILE is `release`
+//!   (which includes profiles inheriting from it), else the dev profile;
+//! - the target: `--target $TARGET`, the outer build's target;
+//! - `--locked` whenever Cargo.lock exists: the outer cargo has already
+//!   resolved (and, unless it was --locked itself, updated) the lock file,
+//!   so the nested build must use exactly that resolution and never rewrite
+//!   the lock behind the outer one's back;
+//! - offline mode is inherited on its own: `CARGO_NET_OFFLINE` stays in the
+//!   environment and `net.offline` in .cargo/config.toml is read by the
+//!   nested cargo from the same workspace. Only a command-line `--offline`
+//!   (or `--frozen`) of the outer build is invisible here; use
+//!   `CARGO_NET_OFFLINE=true` for offline packing.
+//!
+//! The variables cargo sets for this build script describe the packaging
+//! crate (OUT_DIR, TARGET, CARGO_FEATURE_*, CARGO_CFG_*, the jobserver, ...);
+//! they are removed so that the nested cargo and the library's own build
+//! script see only their own.
+
+use std::env;
+use std::fs;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn main() {
+    let manifest_dir = PathBuf::from(env::var("CARGO_MANIFEST_DIR").expect("set by cargo"));
+    let root = manifest_dir.parent().expect("packaging/ lives in the workspace root").to_path_buf();
+
+    for input in ["src", "build.rs", "Cargo.toml", "Cargo.lock", "modelDescription"] {
+        println!("cargo:rerun-if-changed={}", root.join(input).display());
+    }
+    println!("cargo:rerun-if-changed=build.rs");
+
+    let xml_path = root.join("modelDescription/modelDescription.xml");
+    let xml = fs::read_to_string(&xml_path).unwrap_or_else(|e| fail(&format!("cannot read {}: {e}", xml_path.display())));
+    let model_identifier = model_identifier(&xml);
+
+    let target = env::var("TARGET").expect("set by cargo");
+    let profile = env::var("PROFILE").expect("set by cargo");
+    let (platform, lib_name, fmu_lib_name) = platform_names(&target, &model_identifier);
+    let fmu_dir = root.join("target/fmu");
+    let fmu_path = fmu_dir.join(format!("{model_identifier}.fmu"));
+    // A deleted or replaced FMU must be rebuilt; the cost is that every build
+    // of this crate re-runs the (incremental, quick) nested build and re-zips.
+    println!("cargo:rerun-if-changed={}", fmu_path.display());
+
+    let lib = build_library(&root, &target, &profile).join(lib_name);
+    if !lib.is_file() {
+        fail(&format!("the nested build succeeded but {} is missing", lib.display()));
+    }
+
+    let doc_path = root.join("modelDescription/documentation/index.html");
+    let doc = fs::read_to_string(&doc_path).unwrap_or_else(|e| fail(&format!("cannot read {}: {e}", doc_path.display())));
+    // The variables table comes from the XML, so the documentation cannot
+    // disagree with the model description.
+    let doc = match doc.find(VARIABLES_MARKER) {
+        Some(_) => doc.replacen(VARIABLES_MARKER, &variables_table(&xml), 1),
+        None => fail(&format!("{} lacks the marker {VARIABLES_MARKER}", doc_path.display())),
+    };
+    let read = |p: &Path| fs::read(p).unwrap_or_else(|e| fail(&format!("cannot read {}: {e}", p.display())));
+    let files: Vec<(String, Vec<u8>)> = vec![
+        ("modelDescription.xml".into(), xml.clone().into_bytes()),
+        (format!("binaries/{platform}/{fmu_lib_name}"), read(&lib)),
+        ("documentation/index.html".into(), doc.into_bytes()),
+    ];
+    fs::create_dir_all(&fmu_dir).unwrap_or_else(|e| fail(&format!("cannot create {}: {e}", fmu_dir.display())));
+    write_zip(&fmu_path, &files);
+}
+
+fn fail(message: &str) -> ! {
+    println!("cargo:warning=packaging: {message}");
+    panic!("packaging: {message}");
+}
+
+/// The modelIdentifier of the CoSimulation element: the binary's name.
+fn model_identifier(xml: &str) -> String {
+    use quick_xml::events::Event;
+    let mut reader = quick_xml::Reader::from_str(xml);
+    loop {
+        match reader.read_event() {
+            Ok(Event::Start(e) | Event::Empty(e)) if e.name().as_ref() == b"CoSimulation" => {
+                for a in e.attributes().flatten() {
+                    if a.key.as_ref() == b"modelIdentifier" {
+                        return a.unescape_value().map(|v| v.into_owned()).unwrap_or_else(|e| fail(&format!("modelIdentifier: {e}")));
+                    }
+                }
+                fail("the CoSimulation element has no modelIdentifier");
+            }
+            Ok(Event::Eof) => fail("modelDescription.xml has no CoSimulation element"),
+            Err(e) => fail(&format!("modelDescription.xml: {e}")),
+            _ => {}
+        }
+    }
+}
+
+/// FMI 2.0 platform folder, the file cargo writes, the file name in the FMU.
+fn platform_names(target: &str, model_identifier: &str) -> (&'static str, String, String) {
+    let crate_lib = "movable_bridge_powertrain";
+    // FMI 2.0 names folders for x86 only; another architecture under these
+    // names would be loaded, and fail, by importers on x86.
+    let arch = target.split('-').next().unwrap_or_default();
+    let (platform, prefix, ext) = match (arch, target) {
+        ("x86_64", t) if t.contains("linux") => ("linux64", "lib", "so"),
+        ("i686" | "i586", t) if t.contains("linux") => ("linux32", "lib", "so"),
+        ("x86_64", t) if t.contains("windows") => ("win64", "", "dll"),
+        ("i686" | "i586", t) if t.contains("windows") => ("win32", "", "dll"),
+        ("x86_64", t) if t.contains("apple") => ("darwin64", "lib", "dylib"),
+        _ => fail(&format!("FMI 2.0 defines no platform folder for target {target}")),
+    };
+    (platform, format!("{prefix}{crate_lib}.{ext}"), format!("{model_identifier}.{ext}"))
+}
+
+/// Variables cargo sets for this build script that would mislead the nested
+/// cargo or the library's build script.
+fn is_outer_build_variable(key: &str) -> bool {
+    const EXACT: &[&str] = &[
+        "OUT_DIR",
+        "TARGET",
+        "HOST",
+        "NUM_JOBS",
+        "OPT_LEVEL",
+        "DEBUG",
+        "PROFILE",
+        "RUSTC_LINKER",
+        "CARGO_MANIFEST_DIR",
+        "CARGO_MANIFEST_PATH",
+        "CARGO_MANIFEST_LINKS",
+        "CARGO_PRIMARY_PACKAGE",
+        "CARGO_CRATE_NAME",
+        "CARGO_RUSTC_CURRENT_DIR",
+        "CARGO_TARGET_TMPDIR",
+        "CARGO_TARGET_DIR",
+        "CARGO_ENCODED_RUSTFLAGS",
+        // The outer jobserver: the nested cargo gets its own -j instead.
+        "CARGO_MAKEFLAGS",
+        "MAKEFLAGS",
+        "MFLAGS",
+    ];
+    const PREFIXES: &[&str] = &["CARGO_FEATURE_", "CARGO_CFG_", "CARGO_PKG_", "DEP_"];
+    EXACT.contains(&key) || PREFIXES.iter().any(|p| key.starts_with(p))
+}
+
+/// Builds the cdylib; returns the directory it is in.
+fn build_library(root: &Path, target: &str, profile: &str) -> PathBuf {
+    let cargo = env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+    let target_dir = root.join("target/fmu-build");
+    let mut cmd = Command::new(cargo);
+    cmd.current_dir(root)
+        .args(["build", "-p", "movable_bridge_powertrain", "--lib", "--target", target])
+        .arg("--target-dir")
+        .arg(&target_dir);
+    if profile == "release" {
+        cmd.arg("--release");
+    }
+    if root.join("Cargo.lock").is_file() {
+        cmd.arg("--locked");
+    }
+    if let Ok(jobs) = env::var("NUM_JOBS") {
+        cmd.args(["-j", &jobs]);
+    }
+    for (key, _) in env::vars_os() {
+        if key.to_str().is_some_and(is_outer_build_variable) {
+            cmd.env_remove(&key);
+        }
+    }
+    let output = cmd.output().unwrap_or_else(|e| fail(&format!("cannot run the nested cargo: {e}")));
+    if !output.status.success() {
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        for line in stderr.lines().filter(|l| !l.trim().is_empty()) {
+            println!("cargo:warning=nested build: {line}");
+        }
+        fail(&format!("the nested `cargo build -p movable_bridge_powertrain --lib` failed ({})", output.status));
+    }
+    let profile_dir = if profile == "release" { "release" } else { "debug" };
+    target_dir.join(target).join(profile_dir)
+}
+
+/// Writes the FMU to a temporary file and renames it into place, so that a
+/// failed pack never leaves a truncated FMU behind.
+fn write_zip(fmu: &Path, files: &[(String, Vec<u8>)]) {
+    use zip::write::SimpleFileOptions;
+    let tmp = fmu.with_extension("fmu.tmp");
+    let file = fs::File::create(&tmp).unwrap_or_else(|e| fail(&format!("cannot create {}: {e}", tmp.display())));
+    let mut zip = zip::ZipWriter::new(file);
+    let options = SimpleFileOptions::default().compression_method(zip::CompressionMethod::Deflated).unix_permissions(0o644);
+    for (name, bytes) in files {
+        let options = if name.starts_with("binaries/") { options.unix_permissions(0o755) } else { options };
+        zip.start_file(name.as_str(), options).unwrap_or_else(|e| fail(&format!("zip {name}: {e}")));
+        zip.write_all(bytes).unwrap_or_else(|e| fail(&format!("zip {name}: {e}")));
+    }
+    zip.finish().unwrap_or_else(|e| fail(&format!("zip: {e}")));
+    fs::rename(&tmp, fmu).unwrap_or_else(|e| fail(&format!("cannot move the FMU into place: {e}")));
+}
+
+const VARIABLES_MARKER: &str = "<!-- VARIABLES -->";
+
+fn html_escape(s: &str) -> String {
+    s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;").replace('"', "&quot;")
+}
+
+/// An HTML table of the ScalarVariables: name, value reference, causality,
+/// variability, type, unit, start, range, description.
+fn variables_table(xml: &str) -> String {
+    use quick_xml::events::Event;
+    let mut reader = quick_xml::Reader::from_str(xml);
+    reader.config_mut().trim_text(true);
+    let mut rows = String::new();
+    let mut current: Option<Vec<(String, String)>> = None;
+    let attrs = |e: &quick_xml::events::BytesStart| -> Vec<(String, String)> {
+        e.attributes()
+            .flatten()
+            .map(|a| {
+                let key = String::from_utf8_lossy(a.key.as_ref()).into_owned();
+                let value = a.unescape_value().map(|v| v.into_owned()).unwrap_or_default();
+                (key, value)
+            })
+            .collect()
+    };
+    let get = |v: &[(String, String)], k: &str| v.iter().find(|(key, _)| key == k).map(|(_, v)| v.clone()).unwrap_or_default();
+    loop {
+        match reader.read_event() {
+            Ok(Event::Start(e)) if e.name().as_ref() == b"ScalarVariable" => current = Some(attrs(&e)),
+            Ok(Event::Start(e) | Event::Empty(e)) if current.is_some() => {
+                let sv = current.take().expect("checked");
+                let t = attrs(&e);
+                let kind = String::from_utf8_lossy(e.name().as_ref()).into_owned();
+                let kind = match get(&t, "declaredType") {
+                    d if d.is_empty() => kind,
+                    d => format!("{kind} ({d})"),
+                };
+                let range = match (get(&t, "min"), get(&t, "max")) {
+                    (a, b) if a.is_empty() && b.is_empty() => String::new(),
+                    (a, b) => format!("[{}, {}]", if a.is_empty() { "-inf".into() } else { a }, if b.is_empty() { "inf".into() } else { b }),
+                };
+                let variability = match get(&sv, "variability") {
+                    v if v.is_empty() => "continuous".to_string(),
+                    v => v,
+                };
+                let cells = [
+                    format!("<code>{}</code>", html_escape(&get(&sv, "name"))),
+                    get(&sv, "valueReference"),
+                    get(&sv, "causality"),
+                    variability,
+                    kind,
+                    get(&t, "unit"),
+                    get(&t, "start"),
+                    range,
+                    get(&sv, "description"),
+                ];
+                rows.push_str("<tr>");
+                for (i, c) in cells.iter().enumerate() {
+                    let text = if i == 0 { c.clone() } else { html_escape(c) };
+                    rows.push_str(&format!("<td>{text}</td>"));
+                }
+                rows.push_str("</tr>\n");
+            }
+            Ok(Event::Eof) => break,
+            Err(e) => fail(&format!("modelDescription.xml: {e}")),
+            _ => {}
+        }
+    }
+    format!(
+        "<table>\n<tr><th>name</th><th>vr</th><th>causality</th><th>variability</th><th>type</th><th>unit</th><th>start</th><th>range</th><th>description</th></tr>\n{rows}</table>"
+    )
+}
