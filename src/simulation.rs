@@ -3,6 +3,12 @@
 //! This is the whole surface the FMI layer uses; it knows nothing of FMI.
 
 use crate::model::params::Parameters;
+use crate::model::powertrain::{Loads, Powertrain, State, Switch, Transition, N, THETA};
+use crate::solver::{
+    roots::{bracketed_root, root_bracket},
+    Dense853, DenseOutput, DenseStep, Dop853, Dopri5, OdeSystem, Stats, StepError, Stepper, Tolerance,
+};
+use nalgebra::SVector;
 use std::fmt;
 
 /// The model's inputs; each holds its value until it is set again.
@@ -123,51 +129,778 @@ impl fmt::Display for StateError {
     }
 }
 
+
+/// The powertrain in one fixed mode, as the stepper sees it.
+struct ModeRhs<'a>(&'a Powertrain);
+
+impl OdeSystem<N> for ModeRhs<'_> {
+    #[inline]
+    fn rhs(&self, _t: f64, y: &State) -> State {
+        self.0.derivative(y)
+    }
+}
+
+/// Most internal steps one `advance` may take before it gives up (bounds the
+/// time of any call, however long the communication step).
+pub const STEP_BUDGET: u64 = 20_000_000;
+/// Most mode changes at one instant before the remaining ones wait a step.
+const SETTLE_LIMIT: usize = 16;
+/// Most located extrema of the twist kept per step.
+const MAX_CANDIDATES: usize = 8;
+
+/// The step under way: its dense output, valid up to `end` (an event, or the
+/// step's end), and the twist extrema inside it, located once.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Segment<D> {
+    dense: D,
+    end: f64,
+    pending: Option<Switch>,
+    candidates: [(f64, f64); MAX_CANDIDATES],
+    n_candidates: usize,
+}
+
+/// A run with one particular Runge-Kutta pair.
+#[derive(Clone, Debug)]
+struct Run<S: Stepper<N>> {
+    params: Parameters,
+    pt: Powertrain,
+    /// The relative tolerance asked for (clamped), and what the stepper uses.
+    rel_tol: f64,
+    tol: Tolerance<N>,
+    h_max: f64,
+    /// Communication time and the state there.
+    t: f64,
+    y: State,
+    inputs: Inputs,
+    stepper: S,
+    /// The step that reaches past `t`, if one was taken.
+    seg: Option<Segment<S::Dense>>,
+    peak: f64,
+    peak_time: f64,
+    /// Energy lost in inelastic landings [J].
+    impact_energy: f64,
+    /// Events located outside `advance` (input changes), reported by the next one.
+    queued: [Option<Event>; SETTLE_LIMIT + 1],
+}
+
+/// The pair is chosen by the tolerance: DOP853 where it needs fewer
+/// right-hand-side evaluations for the same accuracy.
+#[derive(Clone, Debug)]
+enum Engine {
+    Dopri5(Box<Run<Dopri5<N>>>),
+    Dop853(Box<Run<Dop853<N>>>),
+}
+
 /// One run. Plain data: `clone()` is a complete snapshot.
 #[derive(Clone, Debug)]
 pub struct Simulation {
-    params: Parameters,
+    engine: Engine,
+}
+
+macro_rules! with_run {
+    ($self:expr, $r:ident => $body:expr) => {
+        match &$self.engine {
+            Engine::Dopri5($r) => $body,
+            Engine::Dop853($r) => $body,
+        }
+    };
+    (mut $self:expr, $r:ident => $body:expr) => {
+        match &mut $self.engine {
+            Engine::Dopri5($r) => $body,
+            Engine::Dop853($r) => $body,
+        }
+    };
 }
 
 impl Simulation {
     /// Relative tolerance used when the importer gives none.
     pub const DEFAULT_TOLERANCE: f64 = 1e-6;
+    /// Tolerances outside this range are clamped to it: tighter cannot be met
+    /// in double precision, looser would miss the peaks.
+    pub const TOLERANCE_RANGE: (f64, f64) = (1e-12, 1e-2);
+    /// Local error target of the stepper, relative to the requested tolerance.
+    pub const LOCAL_TOLERANCE_FACTOR: f64 = 0.1;
+    /// At and below this relative tolerance the 8th-order pair is used.
+    pub const HIGH_ORDER_BELOW: f64 = 1e-7;
 
     /// Validates the parameters and sets up the load case at `start_time`.
-    pub fn new(params: Parameters, start_time: f64, rel_tol: Option<f64>, inputs: Inputs) -> Result<Self, crate::ParamError> {
-        todo!("main: simulation")
+    pub fn new(
+        params: Parameters,
+        start_time: f64,
+        rel_tol: Option<f64>,
+        inputs: Inputs,
+    ) -> Result<Self, crate::ParamError> {
+        let rel = rel_tol
+            .filter(|r| r.is_finite() && *r > 0.0)
+            .unwrap_or(Self::DEFAULT_TOLERANCE)
+            .clamp(Self::TOLERANCE_RANGE.0, Self::TOLERANCE_RANGE.1);
+        let engine = if rel <= Self::HIGH_ORDER_BELOW {
+            Engine::Dop853(Box::new(Run::new(params, start_time, rel, inputs)?))
+        } else {
+            Engine::Dopri5(Box::new(Run::new(params, start_time, rel, inputs)?))
+        };
+        Ok(Simulation { engine })
     }
+
     pub fn params(&self) -> &Parameters {
-        &self.params
+        with_run!(self, r => &r.params)
     }
     pub fn time(&self) -> f64 {
-        todo!("main: simulation")
+        with_run!(self, r => r.t)
     }
     pub fn inputs(&self) -> Inputs {
-        todo!("main: simulation")
+        with_run!(self, r => r.inputs)
+    }
+    /// The relative tolerance in use (after clamping).
+    pub fn tolerance(&self) -> f64 {
+        with_run!(self, r => r.rel_tol)
+    }
+    /// The Runge-Kutta pair in use.
+    pub fn method(&self) -> &'static str {
+        match self.engine {
+            Engine::Dopri5(_) => "DOPRI5",
+            Engine::Dop853(_) => "DOP853",
+        }
+    }
+    /// The powertrain with its current modes (for tests and diagnostics).
+    pub fn powertrain(&self) -> &Powertrain {
+        with_run!(self, r => &r.pt)
+    }
+    /// The state at the current time (see `model::powertrain` for the layout).
+    pub fn state(&self) -> &State {
+        with_run!(self, r => &r.y)
+    }
+    /// Energy lost in inelastic landings of the deck so far [J].
+    pub fn impact_energy(&self) -> f64 {
+        with_run!(self, r => r.impact_energy)
     }
     /// New input values, effective from the current time (finite values only).
+    /// Unchanged values keep the step under way, so that a run does not depend
+    /// on how often the importer repeats its inputs.
     pub fn set_inputs(&mut self, inputs: Inputs) {
-        todo!("main: simulation")
+        with_run!(mut self, r => r.set_inputs(inputs))
     }
     /// Integrate to exactly `t_end`, reporting events as they are located.
     /// On error the run stays consistent at `err.time()`.
     pub fn advance(&mut self, t_end: f64, on_event: &mut dyn FnMut(&Event)) -> Result<(), SimError> {
-        todo!("main: simulation")
+        with_run!(mut self, r => r.advance(t_end, on_event))
     }
     pub fn outputs(&self) -> Outputs {
-        todo!("main: simulation")
+        with_run!(self, r => r.outputs())
     }
     /// Work done so far (for benchmarks).
-    pub fn stats(&self) -> crate::solver::Stats {
-        todo!("main: simulation")
+    pub fn stats(&self) -> Stats {
+        with_run!(self, r => r.stepper.stats())
     }
     /// The complete state as bytes: tag, version, length, then the data.
     pub fn serialize(&self, out: &mut Vec<u8>) {
-        todo!("main: simulation")
+        with_run!(self, r => snapshot::write(r, out))
+    }
+    /// Size in bytes of what `serialize` writes.
+    pub fn serialized_size(&self) -> usize {
+        with_run!(self, r => snapshot::size(r))
     }
     /// Restores a state written by `serialize`; refuses other parameters.
     pub fn deserialize(bytes: &[u8], expected: &Parameters) -> Result<Self, StateError> {
-        todo!("main: simulation")
+        let rel = snapshot::peek_tolerance(bytes, expected)?;
+        let mut sim = Simulation::new(*expected, 0.0, Some(rel), Inputs::default())
+            .map_err(|_| StateError::Corrupt { what: "parameters are invalid" })?;
+        with_run!(mut sim, r => snapshot::read(bytes, r))?;
+        Ok(sim)
+    }
+}
+
+impl<S: Stepper<N>> Run<S> {
+    fn new(params: Parameters, start_time: f64, rel: f64, inputs: Inputs) -> Result<Self, crate::ParamError> {
+        let loads = Loads { drive_torque: inputs.drive_torque, load_torque: inputs.load_torque };
+        let (pt, y) = Powertrain::new(&params, loads)?;
+        let d = crate::rules::derived(&params);
+        // Characteristic magnitudes: the error of a component is measured
+        // against at least these, so that a state passing through zero does
+        // not force tiny steps.
+        let torque = params.m2.abs().max(params.m1.abs()).max(params.motor.mbd).max(params.brake.mmax).max(1e-6);
+        let twist = torque / params.k;
+        let speed = params.wn.max(params.w0.abs());
+        let scale = SVector::<f64, N>::from([twist, twist.max(1.0), twist * d.omega, speed, 0.0, 0.0, 0.0, 0.0]);
+        // The stepper aims at a tenth of the requested tolerance per step, so
+        // that the error accumulated over a run of ten periods stays within it.
+        let local = rel * Simulation::LOCAL_TOLERANCE_FACTOR;
+        let tol = Tolerance { rel: local, abs: scale * local, in_norm: [true, true, true, true, false, false, false, false] };
+        // At most an eighth of the natural period per step: the switching
+        // functions and the twist extrema are sampled inside each step.
+        let h_max = std::f64::consts::TAU / d.omega / 8.0;
+        let stepper = S::restart(tol, &ModeRhs(&pt), start_time, y, h_max, None, Stats::default());
+        let mut run = Run {
+            params,
+            pt,
+            rel_tol: rel,
+            tol,
+            h_max,
+            t: start_time,
+            y,
+            inputs,
+            stepper,
+            seg: None,
+            peak: 0.0,
+            peak_time: start_time,
+            impact_energy: 0.0,
+            queued: [None; SETTLE_LIMIT + 1],
+        };
+        run.peak = (run.pt.shaft.k * y[THETA]).abs();
+        if params.load_case == crate::LoadCase::BrakingAtFullSpeed || inputs.emergency_stop {
+            run.pt.apply_emergency_stop(&run.y);
+            run.queue(Event::EmergencyStop { t: start_time });
+        }
+        run.settle_and_restart(None);
+        Ok(run)
+    }
+
+    fn queue(&mut self, e: Event) {
+        if let Some(slot) = self.queued.iter_mut().find(|q| q.is_none()) {
+            *slot = Some(e);
+        }
+    }
+
+    fn flush_queue(&mut self, on_event: &mut dyn FnMut(&Event)) {
+        for slot in self.queued.iter_mut() {
+            if let Some(e) = slot.take() {
+                on_event(&e);
+            }
+        }
+    }
+
+    fn set_inputs(&mut self, inputs: Inputs) {
+        let old = self.inputs;
+        self.inputs = inputs;
+        let stop_now = inputs.emergency_stop && !self.pt.modes.emergency_stop;
+        let external_drive_changed = inputs.drive_torque.to_bits() != old.drive_torque.to_bits()
+            && self.pt.drive.law == crate::DriveLaw::External;
+        let load_changed = inputs.load_torque.to_bits() != old.load_torque.to_bits();
+        self.pt.loads = Loads { drive_torque: inputs.drive_torque, load_torque: inputs.load_torque };
+        if !(stop_now || external_drive_changed || load_changed) {
+            return;
+        }
+        if stop_now {
+            self.pt.apply_emergency_stop(&self.y);
+            self.queue(Event::EmergencyStop { t: self.t });
+        }
+        let hint = Some(self.stepper.h());
+        self.settle_and_restart(hint);
+    }
+
+    /// Apply every mode change that is due at the current point, then start the
+    /// stepper afresh there (the right-hand side may have jumped).
+    fn settle_and_restart(&mut self, h_hint: Option<f64>) {
+        for _ in 0..SETTLE_LIMIT {
+            let due = self.pt.switches().iter().find(|&s| self.pt.switch_value(s, &self.y) < 0.0);
+            match due {
+                Some(s) => self.apply(s),
+                None => break,
+            }
+        }
+        self.seg = None;
+        let stats = self.stepper.stats();
+        self.stepper = S::restart(self.tol, &ModeRhs(&self.pt), self.t, self.y, self.h_max, h_hint, stats);
+    }
+
+    fn apply(&mut self, s: Switch) {
+        let t = self.t;
+        match self.pt.handle(s, &mut self.y) {
+            Transition::BrakeHeld { holding_torque } => self.queue(Event::BrakeHeld { t, holding_torque }),
+            Transition::BrakeSlips { forward } => self.queue(Event::BrakeSlips { t, forward }),
+            Transition::LiftOff => self.queue(Event::LiftOff { t }),
+            Transition::Landing { lost_energy } => {
+                self.impact_energy += lost_energy;
+                self.queue(Event::Landing { t });
+            }
+            Transition::DriveBranch { what } => self.queue(Event::DriveBranch { t, what }),
+            Transition::Quiet => {}
+        }
+    }
+
+    fn advance(&mut self, t_end: f64, on_event: &mut dyn FnMut(&Event)) -> Result<(), SimError> {
+        self.flush_queue(on_event);
+        if !t_end.is_finite() {
+            return Err(SimError::NonFinite { t: self.t });
+        }
+        let mut steps = 0u64;
+        while t_end > self.t {
+            let seg = match self.seg {
+                Some(seg) => seg,
+                None => {
+                    steps += 1;
+                    if steps > STEP_BUDGET {
+                        return Err(SimError::StepBudget { t: self.t, steps: STEP_BUDGET });
+                    }
+                    self.take_step()?;
+                    continue;
+                }
+            };
+            if t_end < seg.end {
+                let y = seg.dense.eval(t_end);
+                self.commit(&seg, t_end, &y);
+                self.t = t_end;
+                self.y = y;
+                break;
+            }
+            let y = if seg.pending.is_none() && seg.end == self.stepper.t() { self.stepper.y() } else { seg.dense.eval(seg.end) };
+            self.commit(&seg, seg.end, &y);
+            self.t = seg.end;
+            self.y = y;
+            self.seg = None;
+            if let Some(s) = seg.pending {
+                self.apply(s);
+                let hint = Some(self.stepper.h());
+                self.settle_and_restart(hint);
+                self.flush_queue(on_event);
+            }
+        }
+        Ok(())
+    }
+
+    /// One accepted step of the stepper, cut at the first event inside it.
+    fn take_step(&mut self) -> Result<(), SimError> {
+        let dense = match self.stepper.step(&ModeRhs(&self.pt)) {
+            Ok(d) => d,
+            Err(StepError::StepSizeUnderflow { .. }) => return Err(SimError::StepSizeUnderflow { t: self.t }),
+            Err(StepError::NonFinite { .. }) => return Err(SimError::NonFinite { t: self.t }),
+        };
+        let (end, pending) = self.locate_event(&dense);
+        let mut seg = Segment { dense, end, pending, candidates: [(0.0, 0.0); MAX_CANDIDATES], n_candidates: 0 };
+        Self::locate_twist_extrema(self.pt.shaft.k, &mut seg);
+        self.seg = Some(seg);
+        Ok(())
+    }
+
+    /// The earliest switching function that turns negative inside the step.
+    fn locate_event(&self, dense: &S::Dense) -> (f64, Option<Switch>) {
+        let (t0, t1) = (dense.t0(), dense.t1());
+        let mut first: Option<(f64, Switch)> = None;
+        for s in self.pt.switches().iter() {
+            let g = |t: f64| self.pt.switch_value(s, &dense.eval(t));
+            // At the start of a step the state is the exact restart point.
+            let g0 = self.pt.switch_value(s, &self.y);
+            if !(g0 >= 0.0) {
+                // Chattering at this very instant: let this step pass.
+                continue;
+            }
+            let (mut ta, mut ga) = (t0, g0);
+            for tb in [t0 + 0.5 * (t1 - t0), t1] {
+                if first.is_some_and(|(tf, _)| tf <= ta) {
+                    break;
+                }
+                let gb = g(tb);
+                if gb < 0.0 {
+                    // The end just past the crossing: there the new mode's
+                    // switching functions already hold, so it cannot flip back.
+                    let root = root_bracket(g, ta, tb, ga, gb).hi;
+                    if first.is_none_or(|(tf, _)| root < tf) {
+                        first = Some((root, s));
+                    }
+                    break;
+                }
+                (ta, ga) = (tb, gb);
+            }
+        }
+        match first {
+            Some((t, s)) => (t, Some(s)),
+            None => (t1, None),
+        }
+    }
+
+    /// Where the twist has an extremum inside the segment: roots of the slope
+    /// of its own interpolant, so that no sample between them can exceed it.
+    fn locate_twist_extrema(k: f64, seg: &mut Segment<S::Dense>) {
+        let d = seg.dense;
+        let (t0, end) = (d.t0(), seg.end);
+        let slope = |t: f64| d.eval_derivative_component(THETA, t);
+        let (mut ta, mut da) = (t0, slope(t0));
+        let width = d.t1() - t0;
+        for j in 1..=4 {
+            let tb = if j == 4 { d.t1() } else { t0 + 0.25 * j as f64 * width }.min(end);
+            let db = slope(tb);
+            if ((da > 0.0 && db <= 0.0) || (da < 0.0 && db >= 0.0)) && seg.n_candidates < MAX_CANDIDATES {
+                let t = bracketed_root(slope, ta, tb, da, db);
+                seg.candidates[seg.n_candidates] = (t, (k * d.eval_component(THETA, t)).abs());
+                seg.n_candidates += 1;
+            }
+            if tb >= end {
+                break;
+            }
+            (ta, da) = (tb, db);
+        }
+    }
+
+    /// Fold the segment's extrema up to `t_c`, and the value at `t_c`, into the peak.
+    fn commit(&mut self, seg: &Segment<S::Dense>, t_c: f64, y_c: &State) {
+        for &(t, v) in &seg.candidates[..seg.n_candidates] {
+            if t > self.t && t <= t_c && v > self.peak {
+                self.peak = v;
+                self.peak_time = t;
+            }
+        }
+        let v = (self.pt.shaft.k * y_c[THETA]).abs();
+        if v > self.peak {
+            self.peak = v;
+            self.peak_time = t_c;
+        }
+    }
+
+    fn outputs(&self) -> Outputs {
+        use crate::model::powertrain::{BrakeMode, DeckMode, PHI2, W2};
+        let y = &self.y;
+        let pt = &self.pt;
+        Outputs {
+            phi1: y[THETA] + y[PHI2],
+            phi2: y[PHI2],
+            w1: Powertrain::w1(y),
+            w2: y[W2],
+            spring_torque: pt.shaft.k * y[THETA],
+            shaft_torque: pt.shaft_torque(y),
+            motor_torque: pt.motor_torque(y),
+            brake_torque: pt.brake_torque(y),
+            peak_spring_torque: self.peak,
+            peak_time: self.peak_time,
+            brake_held: pt.modes.brake == BrakeMode::Stuck,
+            on_supports: pt.modes.deck == DeckMode::OnSupports,
+        }
+    }
+}
+
+/// The byte form of a run: `MBPT`, format version, total length, then the
+/// data as little-endian f64 words (integers and flags as exact small values).
+mod snapshot {
+    use super::*;
+    use crate::model::drive::SlipRingBranch;
+    use crate::model::powertrain::{BrakeMode, DeckMode, Modes};
+
+    const TAG: &[u8; 4] = b"MBPT";
+    pub(super) const VERSION: u32 = 1;
+    const HEADER: usize = 4 + 4 + 8;
+
+    const SWITCHES: [Switch; 9] = [
+        Switch::BrakeStops,
+        Switch::PulseEnds,
+        Switch::PulseStarts,
+        Switch::HoldExceededForward,
+        Switch::HoldExceededBackward,
+        Switch::LiftOff,
+        Switch::Landing,
+        Switch::DriveBranchUp,
+        Switch::DriveBranchDown,
+    ];
+    const BRAKE_MODES: [BrakeMode; 4] = [BrakeMode::Released, BrakeMode::Forward, BrakeMode::Backward, BrakeMode::Stuck];
+
+    pub(super) struct Words<'a>(&'a mut Vec<u8>);
+    impl Words<'_> {
+        fn f(&mut self, x: f64) {
+            self.0.extend_from_slice(&x.to_le_bytes());
+        }
+        fn b(&mut self, x: bool) {
+            self.f(if x { 1.0 } else { 0.0 })
+        }
+        fn v(&mut self, v: &State) {
+            v.iter().for_each(|&x| self.f(x))
+        }
+    }
+
+    pub(super) struct Reader<'a> {
+        words: std::slice::ChunksExact<'a, u8>,
+    }
+    impl Reader<'_> {
+        fn f(&mut self) -> Result<f64, StateError> {
+            let c = self.words.next().ok_or(StateError::Corrupt { what: "data ends early" })?;
+            let mut b = [0u8; 8];
+            b.copy_from_slice(c);
+            Ok(f64::from_le_bytes(b))
+        }
+        fn finite(&mut self, what: &'static str) -> Result<f64, StateError> {
+            let x = self.f()?;
+            if x.is_finite() { Ok(x) } else { Err(StateError::Corrupt { what }) }
+        }
+        fn b(&mut self, what: &'static str) -> Result<bool, StateError> {
+            match self.f()? {
+                x if x == 0.0 => Ok(false),
+                x if x == 1.0 => Ok(true),
+                _ => Err(StateError::Corrupt { what }),
+            }
+        }
+        fn count(&mut self, max: f64, what: &'static str) -> Result<u64, StateError> {
+            let x = self.f()?;
+            if x >= 0.0 && x <= max && x.fract() == 0.0 { Ok(x as u64) } else { Err(StateError::Corrupt { what }) }
+        }
+        fn v(&mut self, what: &'static str) -> Result<State, StateError> {
+            let mut v = State::zeros();
+            for x in v.iter_mut() {
+                *x = self.finite(what)?;
+            }
+            Ok(v)
+        }
+    }
+
+    /// The stepper's and its dense output's fields, for either pair.
+    pub(super) trait Persist: Sized {
+        /// 5 for DOPRI5, 8 for DOP853: recorded so a state is read back with its pair.
+        const ORDER: f64;
+        fn put(&self, w: &mut Words);
+        fn get(&mut self, r: &mut Reader) -> Result<(), StateError>;
+    }
+
+    macro_rules! persist_pair {
+        ($stepper:ident, $dense:ident, $order:expr) => {
+            impl Persist for $stepper<N> {
+                const ORDER: f64 = $order;
+                fn put(&self, w: &mut Words) {
+                    w.f(self.t);
+                    w.v(&self.y);
+                    w.v(&self.f);
+                    w.f(self.h);
+                    w.f(self.err_old);
+                    w.b(self.last_rejected);
+                    w.f(self.stats.rhs_evals as f64);
+                    w.f(self.stats.accepted as f64);
+                    w.f(self.stats.rejected as f64);
+                }
+                fn get(&mut self, r: &mut Reader) -> Result<(), StateError> {
+                    self.t = r.finite("stepper time")?;
+                    self.y = r.v("stepper state")?;
+                    self.f = r.v("stepper derivative")?;
+                    self.h = r.finite("step size")?;
+                    self.err_old = r.finite("error memory")?;
+                    self.last_rejected = r.b("rejection flag")?;
+                    let max = 2f64.powi(53);
+                    self.stats.rhs_evals = r.count(max, "statistics")?;
+                    self.stats.accepted = r.count(max, "statistics")?;
+                    self.stats.rejected = r.count(max, "statistics")?;
+                    if !(self.h > 0.0) {
+                        return Err(StateError::Corrupt { what: "step size" });
+                    }
+                    Ok(())
+                }
+            }
+            impl Persist for $dense<N> {
+                const ORDER: f64 = $order;
+                fn put(&self, w: &mut Words) {
+                    w.f(self.t0);
+                    w.f(self.h);
+                    self.r.iter().for_each(|r| w.v(r));
+                }
+                fn get(&mut self, r: &mut Reader) -> Result<(), StateError> {
+                    self.t0 = r.finite("step start")?;
+                    self.h = r.finite("step size")?;
+                    for v in self.r.iter_mut() {
+                        *v = r.v("dense output")?;
+                    }
+                    Ok(())
+                }
+            }
+        };
+    }
+    /// An empty dense output to read into.
+    pub(super) trait Blank {
+        fn blank() -> Self;
+    }
+    impl Blank for DenseStep<N> {
+        fn blank() -> Self {
+            DenseStep { t0: 0.0, h: 0.0, r: [State::zeros(); 5] }
+        }
+    }
+    impl Blank for Dense853<N> {
+        fn blank() -> Self {
+            Dense853 { t0: 0.0, h: 0.0, r: [State::zeros(); 8] }
+        }
+    }
+    persist_pair!(Dopri5, DenseStep, 5.0);
+    persist_pair!(Dop853, Dense853, 8.0);
+
+    fn index_of<T: PartialEq>(all: &[T], x: &T) -> f64 {
+        all.iter().position(|a| a == x).unwrap_or(0) as f64
+    }
+
+    pub(super) fn size<S: Stepper<N> + Persist>(run: &Run<S>) -> usize
+    where
+        S::Dense: Persist,
+    {
+        let mut v = Vec::new();
+        write(run, &mut v);
+        v.len()
+    }
+
+    pub(super) fn write<S: Stepper<N> + Persist>(s: &Run<S>, out: &mut Vec<u8>)
+    where
+        S::Dense: Persist,
+    {
+        let start = out.len();
+        out.extend_from_slice(TAG);
+        out.extend_from_slice(&VERSION.to_le_bytes());
+        out.extend_from_slice(&0u64.to_le_bytes());
+        let mut w = Words(out);
+        for (_, v) in s.params.named_values() {
+            w.f(v);
+        }
+        w.f(s.rel_tol);
+        w.f(S::ORDER);
+        w.f(s.t);
+        w.v(&s.y);
+        w.b(s.inputs.emergency_stop);
+        w.f(s.inputs.drive_torque);
+        w.f(s.inputs.load_torque);
+        w.f(s.peak);
+        w.f(s.peak_time);
+        w.f(s.impact_energy);
+        let m = &s.pt.modes;
+        w.b(m.emergency_stop);
+        w.f(index_of(&BRAKE_MODES, &m.brake));
+        w.b(m.brake_clipped);
+        w.b(m.deck == DeckMode::OnSupports);
+        let (kind, n) = match m.drive_branch {
+            SlipRingBranch::Standstill => (0.0, 0.0),
+            SlipRingBranch::Sawtooth(n) => (1.0, n as f64),
+            SlipRingBranch::Natural => (2.0, 0.0),
+        };
+        w.f(kind);
+        w.f(n);
+        s.stepper.put(&mut w);
+        w.b(s.seg.is_some());
+        if let Some(seg) = &s.seg {
+            seg.dense.put(&mut w);
+            w.f(seg.end);
+            w.f(seg.pending.map_or(0.0, |p| 1.0 + index_of(&SWITCHES, &p)));
+            w.f(seg.n_candidates as f64);
+            for (t, v) in seg.candidates {
+                w.f(t);
+                w.f(v);
+            }
+        }
+        let len = (out.len() - start) as u64;
+        out[start + 8..start + 16].copy_from_slice(&len.to_le_bytes());
+    }
+
+    /// Checks the header and the parameters; returns the recorded tolerance,
+    /// which decides the pair the run is restored into.
+    pub(super) fn peek_tolerance(bytes: &[u8], expected: &Parameters) -> Result<f64, StateError> {
+        let mut r = header(bytes)?;
+        for (name, value) in expected.named_values() {
+            if r.f()?.to_bits() != value.to_bits() {
+                return Err(StateError::ParameterMismatch { name });
+            }
+        }
+        let rel = r.finite("tolerance")?;
+        if !(Simulation::TOLERANCE_RANGE.0..=Simulation::TOLERANCE_RANGE.1).contains(&rel) {
+            return Err(StateError::Corrupt { what: "tolerance" });
+        }
+        Ok(rel)
+    }
+
+    fn header(bytes: &[u8]) -> Result<Reader<'_>, StateError> {
+        if bytes.len() < HEADER || &bytes[..4] != TAG {
+            return Err(StateError::BadTag);
+        }
+        let word = |i: usize| {
+            let mut b = [0u8; 8];
+            b.copy_from_slice(&bytes[i..i + 8]);
+            u64::from_le_bytes(b)
+        };
+        let version = (word(4) & 0xffff_ffff) as u32;
+        if version != VERSION {
+            return Err(StateError::BadVersion { found: version, expected: VERSION });
+        }
+        let len = word(8);
+        if len != bytes.len() as u64 {
+            return Err(StateError::BadLength { found: bytes.len(), expected: len.min(usize::MAX as u64) as usize });
+        }
+        if (bytes.len() - HEADER) % 8 != 0 {
+            return Err(StateError::Corrupt { what: "length is not a whole number of words" });
+        }
+        Ok(Reader { words: bytes[HEADER..].chunks_exact(8) })
+    }
+
+    /// Fills a freshly constructed run (same parameters and tolerance) from the bytes.
+    pub(super) fn read<S: Stepper<N> + Persist>(bytes: &[u8], run: &mut Run<S>) -> Result<(), StateError>
+    where
+        S::Dense: Persist + Blank,
+    {
+        let mut r = header(bytes)?;
+        for _ in run.params.named_values() {
+            r.f()?;
+        }
+        r.f()?; // tolerance, checked by peek_tolerance
+        if r.f()? != S::ORDER {
+            return Err(StateError::Corrupt { what: "Runge-Kutta pair does not match the tolerance" });
+        }
+        let t = r.finite("time")?;
+        let y = r.v("state")?;
+        let inputs = Inputs {
+            emergency_stop: r.b("emergencyStop")?,
+            drive_torque: r.finite("driveTorque")?,
+            load_torque: r.finite("loadTorque")?,
+        };
+        let peak = r.finite("peakSpringTorque")?;
+        let peak_time = r.finite("peakTime")?;
+        let impact_energy = r.finite("impact energy")?;
+        let emergency_stop = r.b("emergency stop latch")?;
+        let brake = BRAKE_MODES[r.count(3.0, "brake mode")? as usize];
+        let brake_clipped = r.b("brake clipping")?;
+        let deck = if r.b("deck mode")? { DeckMode::OnSupports } else { DeckMode::Free };
+        let kind = r.count(2.0, "drive branch")?;
+        let n = r.finite("drive branch")?;
+        if n.fract() != 0.0 || n.abs() > 1e6 {
+            return Err(StateError::Corrupt { what: "drive branch" });
+        }
+        let drive_branch = match kind {
+            0 => SlipRingBranch::Standstill,
+            1 => SlipRingBranch::Sawtooth(n as i32),
+            _ => SlipRingBranch::Natural,
+        };
+        if deck == DeckMode::OnSupports && !run.pt.has_supports {
+            return Err(StateError::Corrupt { what: "deck on supports that this load case does not have" });
+        }
+        if (brake != BrakeMode::Released) != emergency_stop {
+            return Err(StateError::Corrupt { what: "brake applied without an emergency stop, or the reverse" });
+        }
+        let mut stepper = run.stepper;
+        stepper.get(&mut r)?;
+        if stepper.t() < t {
+            return Err(StateError::Corrupt { what: "stepper behind the communication time" });
+        }
+        let seg = if r.b("step flag")? {
+            let mut dense = <S::Dense as Blank>::blank();
+            dense.get(&mut r)?;
+            let end = r.finite("step end")?;
+            let pending = match r.count(SWITCHES.len() as f64, "pending event")? {
+                0 => None,
+                i => Some(SWITCHES[i as usize - 1]),
+            };
+            let n_candidates = r.count(MAX_CANDIDATES as f64, "extrema count")? as usize;
+            let mut candidates = [(0.0, 0.0); MAX_CANDIDATES];
+            for c in candidates.iter_mut() {
+                *c = (r.finite("extremum")?, r.finite("extremum")?);
+            }
+            if !(dense.t1() > dense.t0() && dense.t0() <= t && t <= end && end <= dense.t1()) {
+                return Err(StateError::Corrupt { what: "step under way does not cover the time" });
+            }
+            Some(Segment { dense, end, pending, candidates, n_candidates })
+        } else {
+            if stepper.t() != t {
+                return Err(StateError::Corrupt { what: "stepper ahead with no step under way" });
+            }
+            None
+        };
+        if r.words.next().is_some() {
+            return Err(StateError::Corrupt { what: "trailing data" });
+        }
+        // Everything read and checked: only now touch the run.
+        run.t = t;
+        run.y = y;
+        run.inputs = inputs;
+        run.pt.loads = Loads { drive_torque: inputs.drive_torque, load_torque: inputs.load_torque };
+        run.pt.modes = Modes { emergency_stop, brake, brake_clipped, deck, drive_branch };
+        run.peak = peak;
+        run.peak_time = peak_time;
+        run.impact_energy = impact_energy;
+        run.stepper = stepper;
+        run.seg = seg;
+        run.queued = [None; SETTLE_LIMIT + 1];
+        Ok(())
     }
 }
