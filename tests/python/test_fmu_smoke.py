@@ -1,0 +1,311 @@
+"""Smoke test of the packed FMU through FMPy: the model description
+validates, and the C API behaves as FMI 2.0 Co-Simulation wants (calling
+sequence, causality rules, parameter validation with its log message,
+calculated parameters, FMU states, discarded steps, logging, exports).
+
+Run after `cargo build -p packaging --release` (scripts/build_fmu.sh)."""
+
+import math
+import os
+import shutil
+import subprocess
+import zipfile
+from ctypes import byref
+
+import pytest
+from fmpy import extract, read_model_description, simulate_fmu
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2LastSuccessfulTime, fmi2Terminated)
+from fmpy.logging import addLoggerProxy
+from fmpy.validation import validate_fmu
+
+ROOT = os.path.join(os.path.dirname(__file__), "..", "..")
+FMU = os.path.join(ROOT, "target", "fmu", "MovableBridgePowertrain.fmu")
+
+ERROR, FATAL, DISCARD = 3, 4, 2
+
+FMI2_CS_FUNCTIONS = """
+fmi2GetTypesPlatform fmi2GetVersion fmi2SetDebugLogging fmi2Instantiate fmi2FreeInstance
+fmi2SetupExperiment fmi2EnterInitializationMode fmi2ExitInitializationMode fmi2Terminate fmi2Reset
+fmi2GetReal fmi2GetInteger fmi2GetBoolean fmi2GetString fmi2SetReal fmi2SetInteger fmi2SetBoolean fmi2SetString
+fmi2GetFMUstate fmi2SetFMUstate fmi2FreeFMUstate fmi2SerializedFMUstateSize fmi2SerializeFMUstate
+fmi2DeSerializeFMUstate fmi2GetDirectionalDerivative fmi2SetRealInputDerivatives fmi2GetRealOutputDerivatives
+fmi2DoStep fmi2CancelStep fmi2GetStatus fmi2GetRealStatus fmi2GetIntegerStatus fmi2GetBooleanStatus
+fmi2GetStringStatus""".split()
+
+
+@pytest.fixture(scope="module")
+def fmu():
+    if not os.path.exists(FMU):
+        pytest.fail(f"{FMU} missing: run `cargo build -p packaging --release` (scripts/build_fmu.sh does)")
+    md = read_model_description(FMU)
+    return md, extract(FMU)
+
+
+class Slave:
+    """An FMU2Slave with a logger that records (status, category, message)."""
+
+    def __init__(self, fmu, logging_on=False, name="smoke"):
+        md, unzipdir = fmu
+        self.md = md
+        self.vr = {v.name: v.valueReference for v in md.modelVariables}
+        self.messages = []
+
+        def logger(env, instance, status, category, message):
+            self.messages.append((status, category.decode(), message.decode()))
+
+        # Kept on self: ctypes callbacks must outlive the instance.
+        self.callbacks = fmi2CallbackFunctions()
+        self.callbacks.logger = fmi2CallbackLoggerTYPE(logger)
+        self.callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(0)
+        self.callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(0)
+        addLoggerProxy(byref(self.callbacks))
+        self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzipdir,
+                             modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
+        self.fmu.instantiate(callbacks=self.callbacks, loggingOn=logging_on)
+
+    def __getattr__(self, name):
+        return getattr(self.fmu, name)
+
+    def real(self, *names):
+        return self.fmu.getReal([self.vr[n] for n in names])
+
+    def set_real(self, **values):
+        self.fmu.setReal([self.vr[n] for n in values], list(values.values()))
+
+    def initialize(self, start=0.0, **values):
+        self.fmu.setupExperiment(startTime=start)
+        self.fmu.enterInitializationMode()
+        if values:
+            self.set_real(**values)
+        self.fmu.exitInitializationMode()
+
+    def error_messages(self):
+        return [m for s, c, m in self.messages if s == ERROR and c == "logStatusError"]
+
+    def close(self):
+        self.fmu.freeInstance()
+
+
+def expect_status(status, call):
+    with pytest.raises(FMICallException) as info:
+        call()
+    assert info.value.status == status
+
+
+def test_validate_reports_no_problems():
+    assert validate_fmu(FMU) == []
+
+
+def test_fmu_layout():
+    with zipfile.ZipFile(FMU) as z:
+        assert sorted(z.namelist()) == ["binaries/linux64/MovableBridgePowertrain.so",
+                                        "documentation/index.html", "modelDescription.xml"]
+        doc = z.read("documentation/index.html").decode()
+        assert "<!-- VARIABLES -->" not in doc and "<code>rule.PhiZeta</code>" in doc
+
+
+def test_every_fmi2_cs_function_is_exported(fmu):
+    nm = shutil.which("nm")
+    if nm is None:
+        pytest.skip("nm not installed")
+    so = os.path.join(fmu[1], "binaries", "linux64", "MovableBridgePowertrain.so")
+    out = subprocess.run([nm, "-D", "--defined-only", so], check=True, capture_output=True, text=True).stdout
+    exported = {line.split()[-1] for line in out.splitlines() if line.strip()}
+    assert set(FMI2_CS_FUNCTIONS) <= exported
+    assert not {s for s in exported if s.startswith("fmi2")} - set(FMI2_CS_FUNCTIONS)
+
+
+def test_calculated_parameters_follow_model_md(fmu):
+    s = Slave(fmu)
+    J1, J2, k, c, wn, sn = 0.2, 0.15, 3.0, 0.08, 90.0, 0.05
+    s.setupExperiment(startTime=0)
+    s.set_real(J1=J1, J2=J2, k=k, c=c, wn=wn, **{"motor.sn": sn})
+    s.enterInitializationMode()
+    names = ["epsilon", "omega", "zeta", "motor.wSync", "rule.omega", "rule.zeta", "rule.PhiZeta",
+             "rule.nen", "rule.damped"]
+    got = dict(zip(names, s.real(*names)))
+    omega = math.sqrt(k / J1 + k / J2)
+    e = J2 / (J1 + J2)
+    rule_zeta = c / (2 * math.sqrt(k * J2))
+    phi_zeta = 1 + math.exp(-math.pi * rule_zeta)
+    # Load case 1, constant drive, w0 = 0: Ma = M1 - M2, Z = -pi z.
+    M1, M2 = 19.11, 7.35
+    Ma = M1 - M2
+    expected = {
+        "epsilon": e,
+        "omega": omega,
+        "zeta": (c / J1 + c / J2) / (2 * omega),
+        "motor.wSync": wn / (1 - sn),
+        "rule.omega": math.sqrt(k / J2),
+        "rule.zeta": rule_zeta,
+        "rule.PhiZeta": phi_zeta,
+        "rule.nen": M2 + e * Ma + 0.9 * abs(e * Ma),
+        "rule.damped": M2 + phi_zeta * e * Ma,
+    }
+    for n in names:
+        assert got[n] == pytest.approx(expected[n], rel=1e-12), n
+    s.exitInitializationMode()
+    assert dict(zip(names, s.real(*names))) == got, "calculated parameters are fixed"
+    s.close()
+
+
+def test_wrong_state_call_is_an_error_naming_function_and_state(fmu):
+    s = Slave(fmu)
+    expect_status(ERROR, lambda: s.doStep(0.0, 0.1))
+    assert any("fmi2DoStep" in m and "Instantiated" in m for m in s.error_messages()), s.messages
+    s.initialize()
+    expect_status(ERROR, lambda: s.setupExperiment(startTime=0))
+    expect_status(ERROR, lambda: s.set_real(J1=0.3))  # fixed parameter after initialization
+    assert "J1 is a fixed parameter" in s.error_messages()[-1]
+    s.doStep(0.0, 0.1)  # the refused calls changed nothing
+    s.close()
+
+
+def test_bad_parameter_is_refused_at_exit_initialization_with_one_message(fmu):
+    s = Slave(fmu)
+    s.setupExperiment(startTime=0)
+    s.enterInitializationMode()
+    s.set_real(J1=-1.0)
+    expect_status(ERROR, s.exitInitializationMode)
+    errors = s.error_messages()
+    assert len(errors) == 1, s.messages
+    assert "J1" in errors[0] and "-1" in errors[0] and "> 0" in errors[0], errors[0]
+    assert s.real("J1") == [-1.0]  # Error state: values readable for debugging
+    expect_status(ERROR, lambda: s.doStep(0.0, 0.1))
+    s.reset()  # Error -> Instantiated with the start values
+    s.initialize()
+    assert s.real("J1") == [0.175]
+    s.close()
+
+
+def test_values_are_checked_at_set_and_get(fmu):
+    s = Slave(fmu)
+    vr = s.vr
+    expect_status(ERROR, lambda: s.setInteger([vr["loadCase"]], [4]))
+    assert "not an item of enumeration LoadCase" in s.error_messages()[-1]
+    expect_status(ERROR, lambda: s.set_real(k=float("nan")))
+    expect_status(ERROR, lambda: s.set_real(driveTorque=float("inf")))
+    expect_status(ERROR, lambda: s.setReal([vr["phi1"]], [1.0]))
+    expect_status(ERROR, lambda: s.setReal([99999], [1.0]))
+    s.setInteger([vr["loadCase"], vr["drive"]], [2, 3])
+    s.setBoolean([vr["preloaded"]], [False])
+    s.initialize()
+    assert s.getInteger([vr["loadCase"], vr["drive"]]) == [2, 3]
+    assert s.getBoolean([vr["preloaded"]]) == [False]
+    expect_status(ERROR, lambda: s.getReal([vr["brakeHeld"]]))
+    assert "use fmi2GetBoolean" in s.error_messages()[-1]
+    expect_status(ERROR, lambda: s.getInteger([vr["J1"]]))
+    expect_status(ERROR, lambda: s.getString([vr["J1"]]))
+    assert s.getString([]) == []
+    s.close()
+
+
+def test_outputs_readable_in_initialization_mode(fmu):
+    s = Slave(fmu)
+    s.setupExperiment(startTime=0)
+    s.enterInitializationMode()
+    # Load case 1, preloaded: the shaft carries M2 at t = 0.
+    assert s.real("springTorque", "w1", "w2") == pytest.approx([7.35, 0.0, 0.0])
+    s.set_real(M2=5.0)
+    assert s.real("springTorque") == pytest.approx([5.0])
+    s.exitInitializationMode()
+    assert s.real("springTorque") == pytest.approx([5.0])
+    s.close()
+
+
+def test_fmu_state_get_set_and_serialize(fmu):
+    s = Slave(fmu)
+    s.initialize()
+    for i in range(10):
+        s.doStep(i * 0.1, 0.1)
+    state = s.getFMUstate()
+    blob = s.serializeFMUstate(state)
+    for i in range(10, 20):
+        s.doStep(i * 0.1, 0.1)
+    at_2 = s.real("phi1", "w1", "peakSpringTorque")
+    s.setFMUstate(state)
+    expect_status(ERROR, lambda: s.doStep(2.0, 0.1))  # back at t = 1
+    for i in range(10, 20):
+        s.doStep(i * 0.1, 0.1)
+    assert s.real("phi1", "w1", "peakSpringTorque") == at_2
+    restored = s.deSerializeFMUstate(blob)
+    s.setFMUstate(restored)
+    assert s.getRealStatus(fmi2LastSuccessfulTime) == pytest.approx(1.0)
+    corrupt = bytearray(blob)
+    corrupt[len(corrupt) // 2] ^= 0x10
+    expect_status(ERROR, lambda: s.deSerializeFMUstate(bytes(corrupt)))
+    expect_status(ERROR, lambda: s.deSerializeFMUstate(blob[:-3]))
+    s.freeFMUstate(state)
+    s.freeFMUstate(restored)
+    s.close()
+
+
+def test_too_long_step_is_discarded_at_a_consistent_time(fmu):
+    s = Slave(fmu)
+    s.initialize()
+    expect_status(DISCARD, lambda: s.doStep(0.0, 1e7))
+    t = s.getRealStatus(fmi2LastSuccessfulTime)
+    assert 0.0 < t < 1e7
+    assert s.getBooleanStatus(fmi2Terminated) is False  # shorter steps would do
+    assert any(c == "logStatusDiscard" and "fmi2LastSuccessfulTime" in m for _, c, m in s.messages)
+    expect_status(ERROR, lambda: s.doStep(t, 0.1))  # StepFailed: restore a state first
+    s.terminate()
+    s.close()
+
+
+def test_events_are_logged_only_with_debug_logging(fmu):
+    for logging_on in (False, True):
+        s = Slave(fmu, logging_on=logging_on)
+        s.initialize()
+        s.doStep(0.0, 0.5)
+        s.setBoolean([s.vr["emergencyStop"]], [True])
+        s.doStep(0.5, 1.0)
+        events = [m for st, c, m in s.messages if c == "logEvents"]
+        assert bool(events) == logging_on, s.messages
+        if logging_on:
+            assert any("emergency stop" in m for m in events)
+        s.close()
+    s = Slave(fmu)
+    expect_status(ERROR, lambda: s.setDebugLogging(True, ["logNoSuchThing"]))
+    s.setDebugLogging(True, ["logEvents"])
+    s.close()
+
+
+def test_instantiate_refuses_model_exchange_wrong_guid_and_missing_name(fmu):
+    md = fmu[0]
+    s = Slave(fmu)  # for its library and logger
+    cases = [(b"me", 0, md.guid, "Co-Simulation only"),
+             (b"cs", 1, "{00000000-0000-0000-0000-000000000000}", "does not match"),
+             (b"  ", 1, md.guid, "instanceName")]
+    for name, fmu_type, guid, why in cases:
+        component = s.fmi2Instantiate(name, fmu_type, guid.encode(), b"", byref(s.callbacks), 0, 0)
+        assert component is None
+        assert why in s.error_messages()[-1], s.messages
+    assert s.fmi2Instantiate(b"x", 1, md.guid.encode(), b"", None, 0, 0) is None  # no callbacks
+    s.close()
+
+
+def test_instances_are_independent(fmu):
+    a, b = Slave(fmu, name="a"), Slave(fmu, name="b")
+    a.initialize(M2=5.0)
+    b.initialize()
+    a.doStep(0.0, 0.5)
+    b.doStep(0.0, 0.5)
+    assert a.real("springTorque") != b.real("springTorque")
+    a.close()
+    b.doStep(0.5, 0.5)
+    b.close()
+
+
+def test_simulate_load_case_1_completes():
+    result = simulate_fmu(FMU, stop_time=3.0, output=["springTorque", "peakSpringTorque", "peakTime", "w1"])
+    assert result["time"][-1] == pytest.approx(3.0)
+    # Constant drive from rest, preloaded: the undamped peak M2 + 2 e (M1 - M2)
+    # bounds the damped one, which lies above the static M2.
+    e = 0.117 / (0.175 + 0.117)
+    peak = result["peakSpringTorque"][-1]
+    assert 7.35 < peak < 7.35 + 2 * e * (19.11 - 7.35)
+    assert max(abs(result["springTorque"])) <= peak + 1e-9
+    assert result["w1"][-1] > 0
