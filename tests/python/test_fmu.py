@@ -191,11 +191,15 @@ class Slave:
 
 
 def near(got, want, tol, what, t):
-    got, want = np.asarray(got, dtype=float), np.asarray(want, dtype=float)
+    """max |got - want| <= tol, reporting the worst sample."""
+    got, want, t = np.broadcast_arrays(np.atleast_1d(np.asarray(got, dtype=float)),
+                                       np.atleast_1d(np.asarray(want, dtype=float)),
+                                       np.atleast_1d(np.asarray(t, dtype=float)))
+    assert got.size > 0, f"{what}: no samples"
     err = np.abs(got - want)
     i = int(np.argmax(err))
-    assert err[i] <= tol, (f"{what} at t = {np.atleast_1d(t)[i] if np.ndim(t) else t}: got {np.atleast_1d(got)[i]!r}, "
-                           f"expected {np.atleast_1d(want)[i]!r} (error {err[i]:.3e} > {tol:.1e})")
+    assert err[i] <= tol, (f"{what} at t = {t[i]!r}: got {got[i]!r}, expected {want[i]!r} "
+                           f"(error {err[i]:.3e} > {tol:.1e})")
 
 
 def check_phase(r, mask, x, line, s0):
@@ -378,12 +382,17 @@ def test_model_description_has_every_interface_variable(model_description):
         assert name in vars_, f"{name} missing"
         assert vars_[name].causality == "calculatedParameter", name
         assert vars_[name].type == "Real", name
-    # displayUnit rpm on w1, w2
-    for name in ("w1", "w2"):
-        assert display_unit_of(vars_[name]) == "rpm", f"{name}: displayUnit {display_unit_of(vars_[name])!r}"
     # value references unique over all variables (INTERFACE.md: never reused)
     vrs = [v.valueReference for v in model_description.modelVariables]
     assert len(vrs) == len(set(vrs)), "duplicate value references"
+
+
+def test_w1_w2_display_in_rpm(model_description):
+    """The issue's test list: displayUnit rpm on w1/w2 (the variables name it
+    as their display unit; INTERFACE.md: "displayUnit rpm available")."""
+    vars_ = {v.name: v for v in model_description.modelVariables}
+    for name in ("w1", "w2"):
+        assert display_unit_of(vars_[name]) == "rpm", f"{name}: displayUnit {display_unit_of(vars_[name])!r}, expected 'rpm'"
 
 
 def test_enumerations_have_the_interface_items(model_description):
@@ -403,7 +412,8 @@ def test_units_are_defined_with_base_units_and_rpm(model_description):
         bu = units[name].baseUnit
         assert bu is not None, f"unit {name!r} has no BaseUnit"
         if name in BASE_UNITS:
-            want = dict(kg=0, m=0, s=0, A=0, K=0, mol=0, cd=0, rad=0, **BASE_UNITS[name])
+            want = dict(kg=0, m=0, s=0, A=0, K=0, mol=0, cd=0, rad=0)
+            want.update(BASE_UNITS[name])
             got = {k: getattr(bu, k) for k in want}
             assert got == want, f"unit {name!r}: BaseUnit {got}, expected {want}"
             assert bu.factor == 1.0 and bu.offset == 0.0, f"unit {name!r}: factor/offset"
@@ -635,19 +645,28 @@ def test_emergency_stop_input_latches(unzipdir, model_description):
     near(mb, np.sign(w1) * smoothed_brake(np.abs(w1)), 1e-9, "brakeTorque vs smoothed law", t[sliding])
     assert (sliding & (t > t_off + 1e-9)).sum() > 100, "test premise: sliding after the input went false"
 
-    # the equations of motion hold along the output (central differences on
-    # the regular grid, away from the switching instants): pins the signs of
-    # all torques
-    i = np.arange(1, len(t) - 1)
-    ok = (np.abs(t[i + 1] - t[i] - dt) < 1e-9) & (np.abs(t[i] - t[i - 1] - dt) < 1e-9)
-    for ts in (t_on, t_off, t_held):
+    # the equations of motion hold along the output: pins the signs of all
+    # torques (a wrong sign is an error of 2 |M|, several N.m). The speeds'
+    # derivatives by the five-point stencil on the regular grid, error
+    # dt^4/30 times the fifth derivative; left out are the samples whose stencil spans a
+    # switching instant, the kink of max(0, B) where the brake sets in
+    # (v just below wn: w1'' jumps there) and the last instants before the
+    # stop, where atan(c1 v) bends sharply (|w1| < 2 rad/s).
+    t_onset = t[after & (r["brakeTorque"] > 0)][0]
+    i = np.arange(2, len(t) - 2)
+    ok = np.ones(len(i), bool)
+    for d in (-2, -1, 1, 2):
+        ok &= np.abs(t[i + d] - t[i] - d * dt) < 1e-9
+    for ts in (t_on, t_off, t_held, t_onset):
         ok &= np.abs(t[i] - ts) > 3 * dt
+    ok &= (np.abs(r["w1"][i]) > 2.0) | (t[i] > t_held)
     i = i[ok]
     assert i.size > 5000
-    dw1 = (r["w1"][i + 1] - r["w1"][i - 1]) / (t[i + 1] - t[i - 1])
-    dw2 = (r["w2"][i + 1] - r["w2"][i - 1]) / (t[i + 1] - t[i - 1])
-    res1 = J1 * dw1 - (r["motorTorque"] - r["brakeTorque"] - r["shaftTorque"])[i]
-    res2 = J2 * dw2 - (r["shaftTorque"][i] - M2)
+
+    def ddt(y):
+        return (-y[i + 2] + 8 * y[i + 1] - 8 * y[i - 1] + y[i - 2]) / (12 * dt)
+    res1 = J1 * ddt(r["w1"]) - (r["motorTorque"] - r["brakeTorque"] - r["shaftTorque"])[i]
+    res2 = J2 * ddt(r["w2"]) - (r["shaftTorque"][i] - M2)
     near(res1, 0.0, 1e-3, "J1 w1' - (Md - Mb - Ms)", t[i])
     near(res2, 0.0, 1e-3, "J2 w2' - (Ms - ML)", t[i])
 
@@ -688,15 +707,18 @@ def test_external_drive_with_drive_torque_m1_is_the_constant_drive(unzipdir, mod
     const = simulate(unzipdir, model_description, {"loadCase": 1, "drive": 1}, stop)
     assert len(ext) == len(const)
     np.testing.assert_array_equal(ext["time"], const["time"])
+    # Same ODE, but the external torque is an input that may change at every
+    # communication point, so the FMU may restart its integrator there: the
+    # runs agree to the integration tolerance, not bit for bit.
     for name in OUTPUTS_REAL:
         scale = max(1.0, np.max(np.abs(const[name])))
-        near(ext[name], const[name], 1e-9 * scale, f"{name} (external vs constant drive)", ext["time"])
+        near(ext[name], const[name], 10 * TOL * scale, f"{name} (external vs constant drive)", ext["time"])
     for name in OUTPUTS_BOOL:
         assert np.array_equal(ext[name], const[name]), name
     near(ext["motorTorque"], M1, 1e-12, "motorTorque (external)", ext["time"])
     # and the closed form of load case 1 holds for the external drive too
-    line = Line()
-    near(ext["springTorque"], step_response(line, M2, M1 - M2, ext["time"]), TORQUE_ERR, "springTorque", ext["time"])
+    line, t = Line(), ext["time"]
+    check_phase(ext, np.ones(len(t), bool), line.free(M2 / K, 0.0, 0.0, M1, M2, t), line, ext[0])
 
 
 # ---------------------------------------------------------------------------
