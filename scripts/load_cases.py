@@ -99,7 +99,7 @@ def run(fmu=DEFAULT_FMU, out=os.path.join(HERE, "..", "out"), stop_time=10.0, ou
         for i, v in enumerate(vs, 1):
             t0 = time.perf_counter()
             v.result, v.calculated = simulate(unzipdir, md, v, stop_time, output_interval)
-            log(f"[{i:2d}/{len(vs)}] {v.load_case}: {v.name:38s} peak {v.result['peakSpringTorque'][-1]:7.3f} N.m"
+            log(f"[{i:2d}/{len(vs)}] {v.load_case:24s} {v.name:38s} peak {v.result['peakSpringTorque'][-1]:7.3f} N.m"
                 f"  ({1e3 * (time.perf_counter() - t0):5.1f} ms)")
     finally:
         shutil.rmtree(unzipdir, ignore_errors=True)
@@ -224,9 +224,11 @@ def make_plots(vs, out, md):
             c.plot(r["time"], r["w1"], color=line.get_color())
             a.plot(r["peakTime"][-1], r["peakSpringTorque"][-1] * np.sign(np.interp(r["peakTime"][-1], r["time"], r["springTorque"])),
                    "o", color=line.get_color(), ms=5)
-        nen, damped = members[0].calculated["rule.nen"], members[0].calculated["rule.damped"]
-        a.axhline(nen, color="r", ls="--", lw=1.2, label=f"NEN 6786 rule {nen:.2f} N.m")
-        a.axhline(damped, color="g", ls="-.", lw=1.2, label=f"damped rule {damped:.2f} N.m")
+        # One line per distinct level: the rules depend on the variant (M1max).
+        for nen in sorted({round(v.calculated["rule.nen"], 9) for v in members}):
+            a.axhline(nen, color="r", ls="--", lw=1.2, label=f"NEN 6786 rule {nen:.2f} N.m")
+        for damped in sorted({round(v.calculated["rule.damped"], 9) for v in members}):
+            a.axhline(damped, color="g", ls="-.", lw=1.2, label=f"damped rule {damped:.2f} N.m")
         a.set(xlabel="time [s]", ylabel="spring torque Mk [N.m]", title=f"Load case {case}")
         a.legend(fontsize=7); a.grid(alpha=0.3)
         b.set(xlabel="time [s]", ylabel=("brake" if members[0].start_values["loadCase"] == 3 else "motor") + " torque [N.m]")

@@ -418,3 +418,24 @@ fn paper_comparison_of_drive_and_brake_laws() {
     // J2 after the stop and the figures are not comparable: printed only.
     eprintln!("  largest reduction of the braking peak's dynamic part: {:.1} %", 100.0 * best);
 }
+
+#[test]
+fn slip_ring_switches_are_located_on_their_bounds() {
+    for b1 in [0.0, -3.0, -6.0] {
+        let mut p = Parameters { drive: DriveLaw::SlipRing, ..Parameters::default() };
+        p.motor.b1 = b1;
+        let mut s = sim(p, 1e-6);
+        let events = run_to(&mut s, 5.0);
+        let times: Vec<f64> =
+            events.iter().filter_map(|e| if let Event::DriveBranch { t, .. } = e { Some(*t) } else { None }).collect();
+        // floor(b0 (1 - sb)) = 2 tooth edges, then the natural curve.
+        assert_eq!(times.len(), 3, "b1 = {b1}: {events:?}");
+        let bounds = [1.0 / p.motor.b0, 2.0 / p.motor.b0, 1.0 - p.motor.sb];
+        for (t, bound) in times.iter().zip(bounds) {
+            let mut s = sim(p, 1e-6);
+            run_to(&mut s, *t);
+            let u = s.outputs().w1 / p.w_sync();
+            assert!((u - bound).abs() < 1e-9, "b1 = {b1}: switch at u = {u}, bound {bound}");
+        }
+    }
+}

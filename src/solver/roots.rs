@@ -142,7 +142,12 @@ pub fn root_bracket(
         // "A few ulps": twice the spacing at b, plus a floor so t = 0 terminates.
         let tol1 = 2.0 * f64::EPSILON * b.abs() + 0.5 * f64::MIN_POSITIVE;
         let xm = 0.5 * (c - b);
-        if xm.abs() <= tol1 || fb == 0.0 || evals >= MAX_ITER {
+        if fb == 0.0 {
+            // An exact root: the bracket is that point, not [b, c] (whose far
+            // end an event locator taking `hi` would otherwise report).
+            return point(b, fb, evals);
+        }
+        if xm.abs() <= tol1 || evals >= MAX_ITER {
             return finish(b, fb, c, fc, evals);
         }
         // Brent's own test only bounds each step against the one before last,
@@ -297,5 +302,16 @@ mod tests {
             f64::INFINITY,
         );
         assert!((t - 0.5).abs() < 1e-15);
+    }
+
+    #[test]
+    fn an_exact_zero_collapses_the_bracket_to_that_point() {
+        // g hits 0.0 exactly at t = 0.25 (representable): both ends must be it.
+        let br = root_bracket(|t| 0.25 - t, 0.0, 1.0, 0.25, -0.75);
+        assert_eq!((br.lo, br.hi), (0.25, 0.25), "{br:?}");
+        // A linear g whose root is hit exactly after interpolation.
+        let br = root_bracket(|t| 0.6 - (0.5 + 0.1 * t), 0.0, 7.0, 0.1, -0.6);
+        assert!(br.hi - br.lo <= 4.0 * f64::EPSILON, "{br:?}");
+        assert!((br.hi - 1.0).abs() < 1e-12, "{br:?}");
     }
 }
