@@ -161,12 +161,12 @@
     <!-- index 10 -->
     <ScalarVariable name="wn" valueReference="10" causality="parameter" variability="fixed"
       description="Nominal speed (load cases 2 and 3; edge of the smoothed brake pulse); must be &gt; 0">
-      <Real unit="rad/s" min="0" start="102.1"/>
+      <Real unit="rad/s" displayUnit="rpm" min="0" start="102.1"/>
     </ScalarVariable>
     <!-- index 11 -->
     <ScalarVariable name="w0" valueReference="11" causality="parameter" variability="fixed"
       description="Starting speed of J1 in load case 1">
-      <Real unit="rad/s" start="0"/>
+      <Real unit="rad/s" displayUnit="rpm" start="0"/>
     </ScalarVariable>
     <!-- index 12 -->
     <ScalarVariable name="preloaded" valueReference="12" causality="parameter" variability="fixed"
@@ -265,12 +265,12 @@
     <!-- index 30 -->
     <ScalarVariable name="w1" valueReference="202" causality="output" variability="continuous"
       description="Speed of J1 (display unit rpm available)">
-      <Real unit="rad/s"/>
+      <Real unit="rad/s" displayUnit="rpm"/>
     </ScalarVariable>
     <!-- index 31 -->
     <ScalarVariable name="w2" valueReference="203" causality="output" variability="continuous"
       description="Speed of J2 reduced to the motor shaft (display unit rpm available)">
-      <Real unit="rad/s"/>
+      <Real unit="rad/s" displayUnit="rpm"/>
     </ScalarVariable>
     <!-- index 32 -->
     <ScalarVariable name="springTorque" valueReference="204" causality="output" variability="continuous"
@@ -332,7 +332,7 @@
     <!-- index 43 -->
     <ScalarVariable name="motor.wSync" valueReference="303" causality="calculatedParameter" variability="fixed"
       description="Synchronous speed of the induction motor wn / (1 - motor.sn)">
-      <Real unit="rad/s" min="0"/>
+      <Real unit="rad/s" displayUnit="rpm" min="0"/>
     </ScalarVariable>
     <!-- index 44 -->
     <ScalarVariable name="rule.omega" valueReference="304" causality="calculatedParameter" variability="fixed"
