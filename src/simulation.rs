@@ -75,13 +75,18 @@ pub enum SimError {
     StepBudget { t: f64, steps: u64 },
     StepSizeUnderflow { t: f64 },
     NonFinite { t: f64 },
+    /// Mode changes follow each other without the time moving on.
+    Chattering { t: f64 },
 }
 
 impl SimError {
     /// The time up to which the run is valid.
     pub fn time(&self) -> f64 {
         match *self {
-            SimError::StepBudget { t, .. } | SimError::StepSizeUnderflow { t } | SimError::NonFinite { t } => t,
+            SimError::StepBudget { t, .. }
+            | SimError::StepSizeUnderflow { t }
+            | SimError::NonFinite { t }
+            | SimError::Chattering { t } => t,
         }
     }
 }
@@ -97,6 +102,10 @@ impl fmt::Display for SimError {
                 write!(f, "step size underflow at t = {t} s (the model is too stiff for the tolerance)")
             }
             SimError::NonFinite { t } => write!(f, "state became NaN or infinite at t = {t} s"),
+            SimError::Chattering { t } => write!(
+                f,
+                "mode changes chatter at t = {t} s without the time moving on (the model cannot leave this point)"
+            ),
         }
     }
 }
@@ -142,9 +151,13 @@ impl OdeSystem<N> for ModeRhs<'_> {
 
 /// Most internal steps one `advance` may take before it gives up (bounds the
 /// time of any call, however long the communication step).
-pub const STEP_BUDGET: u64 = 20_000_000;
+pub const STEP_BUDGET: u64 = 2_000_000;
 /// Most mode changes at one instant before the remaining ones wait a step.
 const SETTLE_LIMIT: usize = 16;
+/// Points per step at which the switching functions are sampled.
+const EVENT_SAMPLES: usize = 8;
+/// Events in a row without the time moving before a run is declared stuck.
+const STALL_LIMIT: u32 = 64;
 /// Most located extrema of the twist kept per step.
 const MAX_CANDIDATES: usize = 8;
 
@@ -319,7 +332,8 @@ impl<S: Stepper<N>> Run<S> {
         // against at least these, so that a state passing through zero does
         // not force tiny steps.
         let torque = params.m2.abs().max(params.m1.abs()).max(params.motor.mbd).max(params.brake.mmax).max(1e-6);
-        let twist = torque / params.k;
+        // Finite even for extreme (valid) data, or the error control would vanish.
+        let twist = (torque / params.k).min(1e300);
         let speed = params.wn.max(params.w0.abs());
         let scale = SVector::<f64, N>::from([twist, twist.max(1.0), twist * d.omega, speed, 0.0, 0.0, 0.0, 0.0]);
         // The stepper aims at a tenth of the requested tolerance per step, so
@@ -424,6 +438,7 @@ impl<S: Stepper<N>> Run<S> {
             return Err(SimError::NonFinite { t: self.t });
         }
         let mut steps = 0u64;
+        let mut stalled = 0u32;
         while t_end > self.t {
             let seg = match self.seg {
                 Some(seg) => seg,
@@ -449,6 +464,13 @@ impl<S: Stepper<N>> Run<S> {
             self.y = y;
             self.seg = None;
             if let Some(s) = seg.pending {
+                // Events that keep the clock still: a model that cannot leave
+                // this point (Zeno) must stop with a clear error, not spin.
+                stalled = if seg.end <= seg.dense.t0() { stalled + 1 } else { 0 };
+                if stalled > STALL_LIMIT {
+                    self.flush_queue(on_event);
+                    return Err(SimError::Chattering { t: self.t });
+                }
                 self.apply(s);
                 let hint = Some(self.stepper.h());
                 self.settle_and_restart(hint);
@@ -473,39 +495,48 @@ impl<S: Stepper<N>> Run<S> {
     }
 
     /// The earliest switching function that turns negative inside the step.
+    /// Each is sampled at `EVENT_SAMPLES` points of the step, so a crossing
+    /// and back within less than that fraction of a step goes unseen.
     fn locate_event(&self, dense: &S::Dense) -> (f64, Option<Switch>) {
+        let switches = self.pt.switches();
         let (t0, t1) = (dense.t0(), dense.t1());
-        let mut first: Option<(f64, Switch)> = None;
-        for s in self.pt.switches().iter() {
-            let g = |t: f64| self.pt.switch_value(s, &dense.eval(t));
+        if switches.is_empty() {
+            return (t1, None);
+        }
+        let mut ga = [0.0; 8];
+        for (i, s) in switches.iter().enumerate() {
             // At the start of a step the state is the exact restart point.
-            let g0 = self.pt.switch_value(s, &self.y);
-            if !(g0 >= 0.0) {
-                // Chattering at this very instant: let this step pass.
-                continue;
+            ga[i] = self.pt.switch_value(s, &self.y);
+            if !(ga[i] >= 0.0) {
+                // Due already (a restored state, or more changes at one instant
+                // than the settle limit): handle it here and now.
+                return (t0, Some(s));
             }
-            let (mut ta, mut ga) = (t0, g0);
-            for tb in [t0 + 0.5 * (t1 - t0), t1] {
-                if first.is_some_and(|(tf, _)| tf <= ta) {
-                    break;
-                }
-                let gb = g(tb);
+        }
+        let mut ta = t0;
+        for j in 1..=EVENT_SAMPLES {
+            let tb = if j == EVENT_SAMPLES { t1 } else { t0 + (t1 - t0) * (j as f64 / EVENT_SAMPLES as f64) };
+            let yb = dense.eval(tb);
+            let mut first: Option<(f64, Switch)> = None;
+            for (i, s) in switches.iter().enumerate() {
+                let gb = self.pt.switch_value(s, &yb);
                 if gb < 0.0 {
+                    let g = |t: f64| self.pt.switch_value(s, &dense.eval(t));
                     // The end just past the crossing: there the new mode's
                     // switching functions already hold, so it cannot flip back.
-                    let root = root_bracket(g, ta, tb, ga, gb).hi;
+                    let root = root_bracket(g, ta, tb, ga[i], gb).hi;
                     if first.is_none_or(|(tf, _)| root < tf) {
                         first = Some((root, s));
                     }
-                    break;
                 }
-                (ta, ga) = (tb, gb);
+                ga[i] = gb;
             }
+            if let Some((t, s)) = first {
+                return (t, Some(s));
+            }
+            ta = tb;
         }
-        match first {
-            Some((t, s)) => (t, Some(s)),
-            None => (t1, None),
-        }
+        (t1, None)
     }
 
     /// Where the twist has an extremum inside the segment: roots of the slope

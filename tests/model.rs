@@ -439,3 +439,118 @@ fn slip_ring_switches_are_located_on_their_bounds() {
         }
     }
 }
+
+#[test]
+fn grazing_lift_off_does_not_chatter() {
+    // Review finding: phi2 dips a rounding error below zero right after
+    // lift-off; with the landing armed only while w2 < 0 this is no landing.
+    for (m1, tol) in [(3.6771, 1e-3), (3.6781, 1e-2), (3.6756, 1e-4)] {
+        let p = Parameters { preloaded: false, c: 0.0, m1, ..Parameters::default() };
+        let mut s = sim(p, tol);
+        let mut n = 0usize;
+        s.advance(5.0, &mut |e| {
+            if matches!(e, Event::LiftOff { .. } | Event::Landing { .. }) {
+                n += 1
+            }
+        })
+        .expect("completes");
+        assert!(n < 50, "M1 = {m1}, tol {tol}: {n} lift-off/landing events");
+        assert!(s.stats().accepted < 100_000, "{:?}", s.stats());
+    }
+}
+
+/// Every active switching function is non-negative at every point of a fine
+/// grid: a crossing the event location missed would show up here.
+fn assert_no_missed_switch(p: Parameters, tol: f64, stop_at: Option<f64>, t_end: f64, what: &str) {
+    let mut s = sim(p, tol);
+    let n = (t_end / 1e-3).round() as usize;
+    for i in 1..=n {
+        let t = i as f64 * 1e-3;
+        if stop_at.is_some_and(|ts| (t - ts).abs() < 5e-4) {
+            s.set_inputs(Inputs { emergency_stop: true, ..Inputs::default() });
+        }
+        run_to(&mut s, t);
+        let pt = s.powertrain();
+        for sw in pt.switches().iter() {
+            let g = pt.switch_value(sw, s.state());
+            assert!(g >= -1e-6, "{what}: {sw:?} = {g} at t = {t} in {:?}", pt.modes);
+        }
+    }
+}
+
+#[test]
+fn no_switching_function_is_stepped_over() {
+    // The three misses the review's random search found, then the defaults.
+    let mut a = Parameters {
+        direction: Direction::Closing,
+        m1: 20.70,
+        m2: 14.14,
+        c: 0.0,
+        wn: 6.98,
+        preloaded: false,
+        ..Parameters::default()
+    };
+    a.brake = movable_bridge_powertrain::model::params::BrakeData {
+        law: BrakeLaw::Smoothed,
+        mmax: 15.17,
+        mhold: 29.10,
+        c1: 0.05,
+        c2: 10.0,
+        normalize: true,
+    };
+    assert_no_missed_switch(a, 1e-8, Some(2.755), 10.0, "closing, smoothed brake");
+    let mut b = Parameters { drive: DriveLaw::SquirrelCage, c: 0.152, m1: 19.07, m2: 8.52, wn: 40.78, ..Parameters::default() };
+    b.brake.law = BrakeLaw::Constant;
+    b.brake.mmax = 4.68;
+    b.brake.mhold = 11.52;
+    assert_no_missed_switch(b, 1e-8, Some(1.78), 10.0, "squirrel cage, weak constant brake");
+    let c = Parameters { drive: DriveLaw::SlipRing, direction: Direction::Closing, ..Parameters::default() };
+    assert_no_missed_switch(c, 1e-6, None, 5.0, "closing slip ring");
+    for (what, p) in load_case_variants() {
+        assert_no_missed_switch(p, 1e-6, None, 10.0, what);
+    }
+}
+
+#[test]
+fn peaks_converge_with_the_tolerance_for_every_law_and_direction() {
+    let d = Parameters::default();
+    let mut cases = Vec::new();
+    for direction in [Direction::Opening, Direction::Closing] {
+        for drive in [DriveLaw::Constant, DriveLaw::SquirrelCage, DriveLaw::SlipRing] {
+            for load_case in [LoadCase::OpeningFromClosed, LoadCase::AcceleratingAtSpeed] {
+                cases.push(Parameters { direction, drive, load_case, ..d });
+            }
+        }
+        for law in [BrakeLaw::Constant, BrakeLaw::Smoothed] {
+            let mut p = Parameters { direction, load_case: LoadCase::BrakingAtFullSpeed, ..d };
+            p.brake.law = law;
+            cases.push(p);
+        }
+        cases.push(Parameters { direction, preloaded: false, ..d });
+    }
+    for p in cases {
+        let peak = |tol: f64| {
+            let mut s = sim(p, tol);
+            run_to(&mut s, 10.0);
+            (s.outputs().peak_spring_torque, s.outputs().peak_time)
+        };
+        let (coarse, fine) = (peak(1e-6), peak(1e-11));
+        let rel = ((coarse.0 - fine.0) / fine.0).abs();
+        assert!(rel < 1e-5, "{:?} {:?} {:?}: peak {coarse:?} at 1e-6, {fine:?} at 1e-11", p.direction, p.drive, p.load_case);
+    }
+}
+
+#[test]
+fn closing_constant_brake_slides_backward_by_the_closed_form() {
+    let mut p = Parameters { load_case: LoadCase::BrakingAtFullSpeed, direction: Direction::Closing, ..Parameters::default() };
+    p.brake.law = BrakeLaw::Constant;
+    let x = exact(&p);
+    // w1 < 0: the brake pushes +Mmax on J1; M2 still closes.
+    let mk_eq = x.e * p.brake.mmax + (1.0 - x.e) * p.m2;
+    let truth = move |t: f64| oscillator(p.m2, 0.0, mk_eq, x.omega, x.zeta, t);
+    let t_stop_estimate = p.wn * (p.j1 + p.j2) / (p.brake.mmax - p.m2);
+    check_closed_form(p, 0.5 * t_stop_estimate.min(2.0), truth, "closing constant brake");
+    let mut s = sim(p, 1e-8);
+    run_to(&mut s, 0.1);
+    assert!(s.outputs().w1 < 0.0 && s.outputs().brake_torque == -p.brake.mmax);
+}

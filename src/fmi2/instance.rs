@@ -77,7 +77,7 @@ impl Run {
 fn can_go_on(e: &SimError) -> bool {
     match e {
         SimError::StepBudget { .. } => true,
-        SimError::StepSizeUnderflow { .. } | SimError::NonFinite { .. } => false,
+        SimError::StepSizeUnderflow { .. } | SimError::NonFinite { .. } | SimError::Chattering { .. } => false,
     }
 }
 

@@ -91,9 +91,55 @@ impl BrakeCurve {
         }
     }
 
+    /// The sliding speeds `(va, vb)` between which the smoothed pulse is
+    /// positive (`B(v) > 0` exactly for `va < v < vb`), or None if it never is
+    /// (and for the constant law, which has no window).
+    ///
+    /// B(v) = 0 means atan(c1 v) - atan(c2 (v - wn)) = pi/2, i.e.
+    /// 1 + c1 c2 v (v - wn) = 0: a quadratic. Switching on `v - va` and
+    /// `vb - v` is as smooth as the state, unlike B itself, whose steep,
+    /// non-monotone flanks a sampled sign test can step over.
+    pub fn pulse_window(&self) -> Option<(f64, f64)> {
+        if self.law != BrakeLaw::Smoothed {
+            return None;
+        }
+        let disc = self.wn * self.wn - 4.0 / (self.c1 * self.c2);
+        if !(disc > 0.0) {
+            return None;
+        }
+        let r = disc.sqrt();
+        // The smaller root from the product of the roots, free of cancellation.
+        let vb = 0.5 * (self.wn + r);
+        let va = 1.0 / (self.c1 * self.c2 * vb);
+        Some((va, vb))
+    }
+
     /// The law: `max(0, unclipped(v))` [N.m], never negative.
     pub fn torque(&self, v: f64) -> f64 {
         self.unclipped(v).max(0.0)
+    }
+}
+
+#[cfg(test)]
+mod window_tests {
+    use super::*;
+    use crate::model::params::{BrakeData, BrakeLaw};
+
+    #[test]
+    fn the_pulse_window_is_where_b_changes_sign() {
+        for (c1, c2) in [(0.05, 0.05), (0.1, 0.1), (1.0, 1.0), (10.0, 10.0), (0.05, 10.0), (10.0, 0.05), (0.3, 2.0)] {
+            let b = BrakeData { law: BrakeLaw::Smoothed, mmax: 19.11, mhold: 19.11, c1, c2, normalize: true };
+            let curve = BrakeCurve::new(&b, 102.1);
+            let (va, vb) = curve.pulse_window().expect("window");
+            for (v, sign) in [(va * (1.0 - 1e-9), -1.0), (va * (1.0 + 1e-9), 1.0), (vb * (1.0 - 1e-9), 1.0), (vb * (1.0 + 1e-9), -1.0)] {
+                assert_eq!(pulse(c1, c2, 102.1, v).signum(), sign, "c1 {c1} c2 {c2} v {v}");
+            }
+        }
+        // Too soft to ever reach zero: no window, no torque.
+        let b = BrakeData { law: BrakeLaw::Smoothed, mmax: 19.11, mhold: 19.11, c1: 1e-4, c2: 1e-4, normalize: true };
+        assert!(BrakeCurve::new(&b, 102.1).pulse_window().is_none());
+        let b = BrakeData { law: BrakeLaw::Constant, ..b };
+        assert!(BrakeCurve::new(&b, 102.1).pulse_window().is_none());
     }
 }
 

@@ -148,6 +148,12 @@ impl SwitchSet {
         self.items[self.len] = Some(s);
         self.len += 1;
     }
+    pub fn len(&self) -> usize {
+        self.len
+    }
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
     pub fn iter(&self) -> impl Iterator<Item = Switch> + '_ {
         self.items[..self.len].iter().flatten().copied()
     }
@@ -175,6 +181,8 @@ pub struct Powertrain {
     pub shaft: SpringDamper,
     pub drive: Drive,
     pub brake: BrakeCurve,
+    /// Sliding speeds between which the smoothed brake has torque.
+    pub brake_window: Option<(f64, f64)>,
     /// Torque the held brake can resist before it slips [N.m]: the static
     /// capacity, or the sliding torque at rest if that is larger (else a
     /// "slip" would stop again at once).
@@ -228,6 +236,7 @@ impl Powertrain {
             shaft: SpringDamper { k: p.k, c: p.c },
             drive,
             brake,
+            brake_window: brake.pulse_window(),
             hold_capacity,
             has_supports,
             modes,
@@ -348,12 +357,26 @@ impl Powertrain {
         let sliding_speed = if self.modes.brake == BrakeMode::Backward { -w1 } else { w1 };
         match s {
             Switch::BrakeStops => sliding_speed,
-            Switch::PulseEnds => self.brake.unclipped(sliding_speed),
-            Switch::PulseStarts => -self.brake.unclipped(sliding_speed),
+            Switch::PulseEnds => {
+                let (va, vb) = self.pulse_window();
+                (sliding_speed - va).min(vb - sliding_speed)
+            }
+            Switch::PulseStarts => {
+                let (va, vb) = self.pulse_window();
+                (va - sliding_speed).max(sliding_speed - vb)
+            }
             Switch::HoldExceededForward => self.hold_capacity - (self.motor_torque(y) - self.shaft_torque(y)),
             Switch::HoldExceededBackward => self.hold_capacity + (self.motor_torque(y) - self.shaft_torque(y)),
             Switch::LiftOff => self.load() - self.shaft_torque(y),
-            Switch::Landing => y[PHI2],
+            // Armed only while the deck moves down: right after lift-off phi2
+            // may dip a rounding error below zero with w2 >= 0, which is no landing.
+            Switch::Landing => {
+                if y[W2] < 0.0 || y[PHI2] >= 0.0 {
+                    y[PHI2]
+                } else {
+                    0.0
+                }
+            }
             Switch::DriveBranchUp => {
                 let (_, hi) = self.drive.ring.branch_bounds(self.modes.drive_branch);
                 hi - self.drive.per_unit_speed(w1)
@@ -365,11 +388,18 @@ impl Powertrain {
         }
     }
 
+    /// The smoothed brake's window of positive torque (empty for the others).
+    #[inline]
+    fn pulse_window(&self) -> (f64, f64) {
+        self.brake_window.unwrap_or((f64::INFINITY, f64::NEG_INFINITY))
+    }
+
     /// Start sliding in a direction, on the pulse branch that holds at w1.
     fn enter_sliding(&mut self, forward: bool, y: &State) {
         self.modes.brake = if forward { BrakeMode::Forward } else { BrakeMode::Backward };
         let v = if forward { Self::w1(y) } else { -Self::w1(y) };
-        self.modes.brake_clipped = self.brake.law == BrakeLaw::Smoothed && self.brake.unclipped(v) <= 0.0;
+        let (va, vb) = self.pulse_window();
+        self.modes.brake_clipped = self.brake.law == BrakeLaw::Smoothed && !(v > va && v < vb);
     }
 
     /// Carry out the mode change that switch `s` announces, at the current point.
