@@ -49,6 +49,16 @@ fn fatal(problems: &[String]) -> ! {
     std::process::exit(1);
 }
 
+/// Every problem of a model description text (empty: it is consistent).
+/// `tests/model_description_checks.rs` includes this file to test the checks.
+#[allow(dead_code)] // the build itself goes through `check` for the checked model
+pub(crate) fn problems(text: &str) -> Vec<String> {
+    match parse_xml(text) {
+        Err(e) => vec![e],
+        Ok(root) => check(&root).err().unwrap_or_default(),
+    }
+}
+
 // ---------------------------------------------------------------------------
 // A small DOM: quick-xml is a pull parser; the checks want random access.
 

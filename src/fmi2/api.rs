@@ -760,3 +760,178 @@ const _: fmi2GetRealStatusTYPE = Some(fmi2GetRealStatus);
 const _: fmi2GetIntegerStatusTYPE = Some(fmi2GetIntegerStatus);
 const _: fmi2GetBooleanStatusTYPE = Some(fmi2GetBooleanStatus);
 const _: fmi2GetStringStatusTYPE = Some(fmi2GetStringStatus);
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::fmi2::generated::{by_vr, LogCategory, VARIABLES};
+
+    /// An instance as fmi2Instantiate makes it, with a recording logger.
+    fn component() -> fmi2Component {
+        Box::into_raw(Box::new(Instance::new(Logger::capture(false)))).cast()
+    }
+
+    fn messages(c: fmi2Component) -> Vec<(Status, LogCategory, String)> {
+        // SAFETY: `c` is a live test instance.
+        unsafe { instance(c) }.expect("live").log.captured()
+    }
+
+    fn vr(name: &str) -> u32 {
+        VARIABLES.iter().find(|v| v.name == name).expect(name).vr
+    }
+
+    const OK: fmi2Status = fmi2Status_fmi2OK;
+    const ERROR: fmi2Status = fmi2Status_fmi2Error;
+    const FATAL: fmi2Status = fmi2Status_fmi2Fatal;
+
+    #[test]
+    fn a_panic_is_caught_and_leaves_only_free() {
+        let c = component();
+        // SAFETY: `c` is a live instance, used from this thread only.
+        unsafe {
+            assert_eq!(guarded(c, Function::SetReal, |_| panic!("boom")), FATAL);
+            let m = messages(c);
+            assert!(m.iter().any(|(s, cat, text)| *s == Status::Fatal && *cat == LogCategory::LogStatusFatal && text.contains("boom")), "{m:?}");
+            assert_eq!(fmi2Reset(c), FATAL);
+            assert_eq!(fmi2SetupExperiment(c, 0, 0.0, 0.0, 0, 0.0), FATAL);
+            let mut state: fmi2FMUstate = ptr::null_mut();
+            assert_eq!(fmi2GetFMUstate(c, &mut state), FATAL);
+            assert!(state.is_null());
+            fmi2FreeInstance(c);
+        }
+    }
+
+    #[test]
+    fn null_component_and_null_arrays_are_errors() {
+        let vrs = [vr("J1")];
+        let mut x = [0.0];
+        // SAFETY: NULL is allowed by the contract; `c` is a live instance.
+        unsafe {
+            assert_eq!(fmi2GetReal(ptr::null_mut(), vrs.as_ptr(), 1, x.as_mut_ptr()), ERROR);
+            assert_eq!(fmi2DoStep(ptr::null_mut(), 0.0, 0.1, 0), ERROR);
+            fmi2FreeInstance(ptr::null_mut());
+            let c = component();
+            assert_eq!(fmi2EnterInitializationMode(c), OK);
+            assert_eq!(fmi2GetReal(c, ptr::null(), 1, x.as_mut_ptr()), ERROR);
+            assert_eq!(fmi2GetReal(c, vrs.as_ptr(), 1, ptr::null_mut()), ERROR);
+            assert!(messages(c).last().unwrap().2.contains("argument value is NULL"));
+            assert_eq!(fmi2GetReal(c, ptr::null(), 0, ptr::null_mut()), OK, "nothing asked, nothing read");
+            assert_eq!(fmi2SetReal(c, vrs.as_ptr(), usize::MAX, x.as_ptr()), ERROR, "absurd length");
+            assert_eq!(fmi2GetString(c, ptr::null(), 0, ptr::null_mut()), OK);
+            assert_eq!(fmi2GetRealStatus(c, fmi2StatusKind_fmi2LastSuccessfulTime, ptr::null_mut()), ERROR);
+            assert_eq!(fmi2SetDebugLogging(c, 1, 2, ptr::null()), ERROR);
+            fmi2FreeInstance(c);
+        }
+    }
+
+    #[test]
+    fn instantiate_refuses_null_callbacks_and_null_logger() {
+        let callbacks = fmi2CallbackFunctions {
+            logger: None,
+            allocateMemory: None,
+            freeMemory: None,
+            stepFinished: None,
+            componentEnvironment: ptr::null_mut(),
+        };
+        // SAFETY: valid strings and callbacks (or NULL, which is refused).
+        unsafe {
+            let guid = GUID.as_ptr();
+            assert!(fmi2Instantiate(c"a".as_ptr(), fmi2Type_fmi2CoSimulation, guid, ptr::null(), ptr::null(), 0, 0).is_null());
+            assert!(fmi2Instantiate(c"a".as_ptr(), fmi2Type_fmi2CoSimulation, guid, ptr::null(), &callbacks, 0, 0).is_null());
+        }
+    }
+
+    /// A whole run through the C functions, as an importer makes it.
+    #[test]
+    fn lifecycle_through_the_c_api() {
+        let c = component();
+        let out_vrs = [vr("springTorque"), vr("peakSpringTorque"), vr("epsilon")];
+        let mut out = [0.0; 3];
+        // SAFETY: `c` is a live instance; all arrays have the lengths passed.
+        unsafe {
+            assert_eq!(fmi2SetupExperiment(c, 1, 1e-8, 0.0, 1, 2.0), OK);
+            assert_eq!(fmi2EnterInitializationMode(c), OK);
+            assert_eq!(fmi2GetReal(c, out_vrs.as_ptr(), 3, out.as_mut_ptr()), OK);
+            assert_eq!(out[0], 7.35, "preloaded shaft at t = 0");
+            assert_eq!(fmi2ExitInitializationMode(c), OK);
+            let mut t = 0.0;
+            let mut state: fmi2FMUstate = ptr::null_mut();
+            for n in 1..=20 {
+                let next = n as f64 * 0.1;
+                assert_eq!(fmi2DoStep(c, t, next - t, 1), OK, "step {n}");
+                t = next;
+                if n == 10 {
+                    assert_eq!(fmi2GetFMUstate(c, &mut state), OK);
+                    assert_eq!(fmi2GetFMUstate(c, &mut state), OK, "reused in place");
+                }
+            }
+            assert_eq!(fmi2DoStep(c, t, 0.1, 1), ERROR, "past stopTime");
+            assert_eq!(fmi2GetReal(c, out_vrs.as_ptr(), 3, out.as_mut_ptr()), OK);
+            let at_2 = out;
+            let mut size = 0usize;
+            assert_eq!(fmi2SerializedFMUstateSize(c, state, &mut size), OK);
+            let mut bytes = vec![0 as fmi2Byte; size];
+            assert_eq!(fmi2SerializeFMUstate(c, state, bytes.as_mut_ptr(), size - 1), ERROR, "buffer too small");
+            assert_eq!(fmi2SerializeFMUstate(c, state, bytes.as_mut_ptr(), size), OK);
+            let mut copy: fmi2FMUstate = ptr::null_mut();
+            assert_eq!(fmi2DeSerializeFMUstate(c, bytes.as_ptr(), size, &mut copy), OK);
+            assert_eq!(fmi2SetFMUstate(c, copy), OK);
+            let mut last = 0.0;
+            assert_eq!(fmi2GetRealStatus(c, fmi2StatusKind_fmi2LastSuccessfulTime, &mut last), OK);
+            assert_eq!(last, 1.0);
+            for n in 11..=20 {
+                let (from, to) = ((n - 1) as f64 * 0.1, n as f64 * 0.1);
+                assert_eq!(fmi2DoStep(c, from, to - from, 1), OK);
+            }
+            assert_eq!(fmi2GetReal(c, out_vrs.as_ptr(), 3, out.as_mut_ptr()), OK);
+            assert_eq!(out, at_2, "the restored run repeats itself exactly");
+            assert_eq!(fmi2FreeFMUstate(c, &mut state), OK);
+            assert!(state.is_null());
+            assert_eq!(fmi2FreeFMUstate(c, &mut state), OK, "freeing NULL is fine");
+            assert_eq!(fmi2FreeFMUstate(c, &mut copy), OK);
+            assert_eq!(fmi2Terminate(c), OK);
+            assert_eq!(fmi2GetReal(c, out_vrs.as_ptr(), 3, out.as_mut_ptr()), OK);
+            assert_eq!(fmi2Reset(c), OK);
+            fmi2FreeInstance(c);
+        }
+    }
+
+    #[test]
+    fn foreign_state_pointers_are_refused() {
+        let c = component();
+        let mut not_a_state = [0u64; 8];
+        let bogus: fmi2FMUstate = not_a_state.as_mut_ptr().cast();
+        // SAFETY: `c` is live; `bogus` points to readable memory without the magic.
+        unsafe {
+            assert_eq!(fmi2SetFMUstate(c, bogus), ERROR);
+            assert_eq!(fmi2SetFMUstate(c, ptr::null_mut()), ERROR);
+            let mut slot = bogus;
+            assert_eq!(fmi2FreeFMUstate(c, &mut slot), ERROR);
+            assert_eq!(fmi2GetFMUstate(c, &mut slot), ERROR, "reuse only of our own states");
+            fmi2FreeInstance(c);
+        }
+    }
+
+    #[test]
+    fn every_variable_answers_its_own_getter_after_initialization() {
+        let c = component();
+        // SAFETY: `c` is live; each call passes one value reference and one slot.
+        unsafe {
+            assert_eq!(fmi2EnterInitializationMode(c), OK);
+            assert_eq!(fmi2ExitInitializationMode(c), OK);
+            for info in VARIABLES.iter() {
+                let vr = [info.vr];
+                let (mut r, mut i) = ([0.0], [0]);
+                let (real, integer, boolean) = (
+                    fmi2GetReal(c, vr.as_ptr(), 1, r.as_mut_ptr()),
+                    fmi2GetInteger(c, vr.as_ptr(), 1, i.as_mut_ptr()),
+                    fmi2GetBoolean(c, vr.as_ptr(), 1, i.as_mut_ptr()),
+                );
+                let oks = [real, integer, boolean].iter().filter(|&&s| s == OK).count();
+                assert_eq!(oks, 1, "{} answers exactly one getter", info.name);
+                assert!(by_vr(info.vr).is_some());
+            }
+            fmi2FreeInstance(c);
+        }
+    }
+}

@@ -337,7 +337,7 @@ mod tests {
     }
 
     fn err(bytes: &[u8]) -> String {
-        deserialize(bytes).err().expect("refused")
+        deserialize(bytes).expect_err("refused")
     }
 
     #[test]
@@ -423,5 +423,41 @@ mod tests {
         assert!(b.has_valid_magic());
         b.clear_magic();
         assert!(!b.has_valid_magic());
+    }
+}
+
+#[cfg(test)]
+mod with_simulation {
+    use super::*;
+
+    /// A state taken during a run, simulation included, survives the bytes:
+    /// the restored run continues exactly like the original.
+    #[test]
+    fn running_state_round_trips_and_continues_identically() {
+        let mut run = Run::start();
+        run.sim = Some(Simulation::new(run.params, 0.0, None, run.inputs).unwrap());
+        run.state = State::StepComplete;
+        run.sim.as_mut().unwrap().advance(0.7, &mut |_| {}).unwrap();
+        run.time = 0.7;
+        let mut back = deserialize(&serialize(&run)).unwrap();
+        assert_eq!(back.state, State::StepComplete);
+        for r in [&mut run, &mut back] {
+            r.sim.as_mut().unwrap().advance(1.3, &mut |_| {}).unwrap();
+        }
+        assert_eq!(run.sim.unwrap().outputs(), back.sim.unwrap().outputs());
+    }
+
+    #[test]
+    fn simulation_must_agree_with_the_saved_parameters_and_time() {
+        let mut run = Run::start();
+        run.sim = Some(Simulation::new(run.params, 0.0, None, run.inputs).unwrap());
+        run.state = State::StepComplete;
+        run.time = 0.5; // the simulation is still at 0
+        assert!(deserialize(&serialize(&run)).unwrap_err().contains("the simulation is at t = 0"));
+        run.time = 0.0;
+        // FMI-side parameters other than those the simulation was made with.
+        run.params.k = 3.0;
+        let e = deserialize(&serialize(&run)).unwrap_err();
+        assert!(e.contains("simulation state refused") && e.contains("parameter k"), "{e}");
     }
 }
