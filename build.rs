@@ -235,27 +235,29 @@ struct ModelDescription {
     variables: Vec<Variable>,
 }
 
-/// `motor.Mst` -> `MotorMst`, `J1` -> `J1`, `logEvents` -> `LogEvents`.
+/// The Rust variant of a name: `motor.Mst` -> `motor_Mst`, `J1` -> `J1`.
+/// Case is kept and '.' is the only character replaced (names have no '_',
+/// see below), so the mapping is one to one: renaming a variable in the XML,
+/// even only in case, renames its variant and breaks the binding's match.
 fn rust_ident(name: &str) -> String {
-    name.split('.')
-        .map(|part| {
-            let mut c = part.chars();
-            match c.next() {
-                Some(f) => f.to_ascii_uppercase().to_string() + c.as_str(),
-                None => String::new(),
-            }
-        })
-        .collect()
+    name.replace('.', "_")
 }
 
 /// The subset of the structured naming convention the generator maps to Rust
-/// identifiers: dot-separated plain identifiers (no arrays, no quoted names).
+/// identifiers: dot-separated ASCII identifiers without '_' (the separator
+/// in Rust) and without Rust keywords (no arrays, no quoted names).
 fn is_plain_structured_name(name: &str) -> bool {
+    const KEYWORDS: &[&str] = &[
+        "as", "async", "await", "break", "const", "continue", "crate", "dyn", "else", "enum", "extern", "false", "fn", "for",
+        "gen", "if", "impl", "in", "let", "loop", "match", "mod", "move", "mut", "pub", "ref", "return", "self", "Self",
+        "static", "struct", "super", "trait", "true", "type", "unsafe", "use", "where", "while", "abstract", "become",
+        "box", "do", "final", "macro", "override", "priv", "try", "typeof", "unsized", "virtual", "yield",
+    ];
     !name.is_empty()
+        && !KEYWORDS.contains(&name)
         && name.split('.').all(|part| {
             let mut chars = part.chars();
-            matches!(chars.next(), Some(c) if c.is_ascii_alphabetic() || c == '_')
-                && chars.all(|c| c.is_ascii_alphanumeric() || c == '_')
+            matches!(chars.next(), Some(c) if c.is_ascii_alphabetic()) && chars.all(|c| c.is_ascii_alphanumeric())
         })
 }
 
@@ -306,7 +308,7 @@ fn check(root: &Element) -> Result<ModelDescription, Vec<String>> {
     match cs.as_slice() {
         [cs] => {
             model_identifier = cs.attr("modelIdentifier").unwrap_or_default().to_string();
-            if !is_plain_structured_name(&model_identifier) || model_identifier.contains('.') {
+            if model_identifier.is_empty() || !model_identifier.chars().all(|c| c.is_ascii_alphanumeric() || c == '_') || model_identifier.starts_with(|c: char| c.is_ascii_digit()) {
                 problem!(cs.line, "modelIdentifier {:?} is not a valid C identifier", model_identifier);
             }
             // Capabilities the binary does not have must not be claimed.
@@ -463,7 +465,7 @@ fn check(root: &Element) -> Result<ModelDescription, Vec<String>> {
         let line = sv.line;
         let name = sv.attr("name").unwrap_or_default().to_string();
         if !is_plain_structured_name(&name) {
-            problem!(line, "variable name {name:?}: the binding supports dot-separated identifiers only");
+            problem!(line, "variable name {name:?}: the binding supports dot-separated ASCII identifiers without '_' (camelCase) that are not Rust keywords");
             continue;
         }
         if let Some(first) = names.insert(name.clone(), line) {
@@ -830,7 +832,7 @@ fn generate(md: &ModelDescription) -> String {
 
     // Log categories.
     writeln!(w, "\n/// The log categories of the model description.").unwrap();
-    writeln!(w, "#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]\npub enum LogCategory {{").unwrap();
+    writeln!(w, "#[allow(non_camel_case_types)]\n#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]\npub enum LogCategory {{").unwrap();
     for c in &md.categories {
         writeln!(w, "    /// {}\n    {},", one_line(&c.description), c.ident).unwrap();
     }
@@ -868,7 +870,7 @@ fn generate(md: &ModelDescription) -> String {
             let enum_name = format!("{tname}{}", c.rust());
             let members: Vec<&Variable> = md.variables.iter().filter(|v| v.base == base && v.causality == c).collect();
             writeln!(w, "\n/// The {tname} variables with causality {}.", c.rust()).unwrap();
-            writeln!(w, "#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]\npub enum {enum_name} {{").unwrap();
+            writeln!(w, "#[allow(non_camel_case_types)]\n#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]\npub enum {enum_name} {{").unwrap();
             for v in &members {
                 writeln!(w, "    /// `{}` (vr {}): {}\n    {},", v.name, v.vr, one_line(&v.description), v.ident).unwrap();
             }

@@ -65,7 +65,10 @@ fn model_structure_out_of_step() {
 fn unsupported_declarations() {
     assert_reports(&problems_after(r#"name="k" valueReference="6" causality="parameter" variability="fixed""#, r#"name="k" valueReference="6" causality="parameter" variability="tunable""#), "tunable");
     assert_reports(&problems_after(r#"canInterpolateInputs="false""#, r#"canInterpolateInputs="true""#), "canInterpolateInputs");
-    assert_reports(&problems_after(r#"name="phi1""#, r#"name="phi1[1]""#), "dot-separated identifiers");
+    assert_reports(&problems_after(r#"name="phi1""#, r#"name="phi1[1]""#), "dot-separated ASCII identifiers");
+    // '_' is the generator's separator: `motor_Mst` would pass for `motor.Mst`.
+    assert_reports(&problems_after(r#"name="motor.Mst""#, r#"name="motor_Mst""#), "without '_'");
+    assert_reports(&problems_after(r#"name="phi2""#, r#"name="type""#), "Rust keywords");
     assert_reports(&problems_after(r#"name="phi2""#, r#"name="phi1""#), "declared twice");
 }
 

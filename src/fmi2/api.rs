@@ -791,7 +791,7 @@ mod tests {
         unsafe {
             assert_eq!(guarded(c, Function::SetReal, |_| panic!("boom")), FATAL);
             let m = messages(c);
-            assert!(m.iter().any(|(s, cat, text)| *s == Status::Fatal && *cat == LogCategory::LogStatusFatal && text.contains("boom")), "{m:?}");
+            assert!(m.iter().any(|(s, cat, text)| *s == Status::Fatal && *cat == LogCategory::logStatusFatal && text.contains("boom")), "{m:?}");
             assert_eq!(fmi2Reset(c), FATAL);
             assert_eq!(fmi2SetupExperiment(c, 0, 0.0, 0.0, 0, 0.0), FATAL);
             let mut state: fmi2FMUstate = ptr::null_mut();

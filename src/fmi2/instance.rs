@@ -496,7 +496,7 @@ impl Instance {
             return Status::Error;
         };
         sim.set_inputs(run.inputs);
-        let mut on_event = |e: &Event| log.log(Status::Ok, LogCategory::LogEvents, &e.to_string());
+        let mut on_event = |e: &Event| log.log(Status::Ok, LogCategory::logEvents, &e.to_string());
         match sim.advance(t_end, &mut on_event) {
             Ok(()) => {
                 run.time = t_end;

@@ -49,10 +49,10 @@ impl Status {
     pub(crate) fn category(self) -> Option<LogCategory> {
         match self {
             Status::Ok => None,
-            Status::Warning => Some(LogCategory::LogStatusWarning),
-            Status::Discard => Some(LogCategory::LogStatusDiscard),
-            Status::Error => Some(LogCategory::LogStatusError),
-            Status::Fatal => Some(LogCategory::LogStatusFatal),
+            Status::Warning => Some(LogCategory::logStatusWarning),
+            Status::Discard => Some(LogCategory::logStatusDiscard),
+            Status::Error => Some(LogCategory::logStatusError),
+            Status::Fatal => Some(LogCategory::logStatusFatal),
         }
     }
 }
@@ -61,11 +61,11 @@ impl Status {
 /// categories of the XML, so a new category needs a decision here.
 fn on_at_instantiate(cat: LogCategory, logging_on: bool) -> bool {
     match cat {
-        LogCategory::LogStatusWarning
-        | LogCategory::LogStatusDiscard
-        | LogCategory::LogStatusError
-        | LogCategory::LogStatusFatal => true,
-        LogCategory::LogEvents | LogCategory::LogAll => logging_on,
+        LogCategory::logStatusWarning
+        | LogCategory::logStatusDiscard
+        | LogCategory::logStatusError
+        | LogCategory::logStatusFatal => true,
+        LogCategory::logEvents | LogCategory::logAll => logging_on,
     }
 }
 
@@ -133,7 +133,7 @@ impl Logger {
             }
         }
         for cat in chosen {
-            if cat == LogCategory::LogAll {
+            if cat == LogCategory::logAll {
                 self.enabled = [on; LogCategory::COUNT];
             } else {
                 self.enabled[cat.index()] = on;
@@ -193,22 +193,22 @@ mod tests {
     fn status_categories_are_on_even_without_debug_logging() {
         let log = Logger::capture(false);
         log.status(Status::Error, "bad");
-        log.log(Status::Ok, LogCategory::LogEvents, "event");
-        assert_eq!(log.captured(), vec![(Status::Error, LogCategory::LogStatusError, "bad".to_string())]);
+        log.log(Status::Ok, LogCategory::logEvents, "event");
+        assert_eq!(log.captured(), vec![(Status::Error, LogCategory::logStatusError, "bad".to_string())]);
     }
 
     #[test]
     fn debug_logging_switches_per_category_and_all() {
         let mut log = Logger::capture(false);
         log.set_debug_logging(true, &[c"logEvents"]).unwrap();
-        assert!(log.is_enabled(LogCategory::LogEvents));
+        assert!(log.is_enabled(LogCategory::logEvents));
         log.set_debug_logging(false, &[]).unwrap();
         assert!(LogCategory::ALL.iter().all(|&c| !log.is_enabled(c)));
         log.set_debug_logging(true, &[c"logAll"]).unwrap();
         assert!(LogCategory::ALL.iter().all(|&c| log.is_enabled(c)));
         log.set_debug_logging(false, &[c"logStatusError"]).unwrap();
-        assert!(!log.is_enabled(LogCategory::LogStatusError));
-        assert!(log.is_enabled(LogCategory::LogEvents));
+        assert!(!log.is_enabled(LogCategory::logStatusError));
+        assert!(log.is_enabled(LogCategory::logEvents));
     }
 
     #[test]
@@ -216,7 +216,7 @@ mod tests {
         let mut log = Logger::capture(false);
         let err = log.set_debug_logging(true, &[c"logEvents", c"logNonsense"]).unwrap_err();
         assert!(err.contains("logNonsense"), "{err}");
-        assert!(!log.is_enabled(LogCategory::LogEvents));
+        assert!(!log.is_enabled(LogCategory::logEvents));
     }
 
     #[test]

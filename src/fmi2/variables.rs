@@ -71,69 +71,69 @@ pub(crate) fn real_parameter(v: RealParameter) -> Field<Parameters, f64> {
     match v {
         V::J1 => field!(j1),
         V::J2 => field!(j2),
-        V::K => field!(k),
-        V::C => field!(c),
+        V::k => field!(k),
+        V::c => field!(c),
         V::M1 => field!(m1),
         V::M2 => field!(m2),
-        V::Wn => field!(wn),
-        V::W0 => field!(w0),
-        V::MotorMst => field!(motor.mst),
-        V::MotorMbd => field!(motor.mbd),
-        V::MotorSb => field!(motor.sb),
-        V::MotorSn => field!(motor.sn),
-        V::MotorB0 => field!(motor.b0),
-        V::MotorB1 => field!(motor.b1),
-        V::BrakeMmax => field!(brake.mmax),
-        V::BrakeMhold => field!(brake.mhold),
-        V::BrakeC1 => field!(brake.c1),
-        V::BrakeC2 => field!(brake.c2),
+        V::wn => field!(wn),
+        V::w0 => field!(w0),
+        V::motor_Mst => field!(motor.mst),
+        V::motor_Mbd => field!(motor.mbd),
+        V::motor_sb => field!(motor.sb),
+        V::motor_sn => field!(motor.sn),
+        V::motor_b0 => field!(motor.b0),
+        V::motor_b1 => field!(motor.b1),
+        V::brake_Mmax => field!(brake.mmax),
+        V::brake_Mhold => field!(brake.mhold),
+        V::brake_c1 => field!(brake.c1),
+        V::brake_c2 => field!(brake.c2),
     }
 }
 
 pub(crate) fn real_input(v: RealInput) -> Field<Inputs, f64> {
     match v {
-        RealInput::DriveTorque => field!(drive_torque),
-        RealInput::LoadTorque => field!(load_torque),
+        RealInput::driveTorque => field!(drive_torque),
+        RealInput::loadTorque => field!(load_torque),
     }
 }
 
 pub(crate) fn real_output(v: RealOutput) -> fn(&Outputs) -> f64 {
     use RealOutput as V;
     match v {
-        V::Phi1 => |o| o.phi1,
-        V::Phi2 => |o| o.phi2,
-        V::W1 => |o| o.w1,
-        V::W2 => |o| o.w2,
-        V::SpringTorque => |o| o.spring_torque,
-        V::ShaftTorque => |o| o.shaft_torque,
-        V::MotorTorque => |o| o.motor_torque,
-        V::BrakeTorque => |o| o.brake_torque,
-        V::PeakSpringTorque => |o| o.peak_spring_torque,
-        V::PeakTime => |o| o.peak_time,
+        V::phi1 => |o| o.phi1,
+        V::phi2 => |o| o.phi2,
+        V::w1 => |o| o.w1,
+        V::w2 => |o| o.w2,
+        V::springTorque => |o| o.spring_torque,
+        V::shaftTorque => |o| o.shaft_torque,
+        V::motorTorque => |o| o.motor_torque,
+        V::brakeTorque => |o| o.brake_torque,
+        V::peakSpringTorque => |o| o.peak_spring_torque,
+        V::peakTime => |o| o.peak_time,
     }
 }
 
 pub(crate) fn real_calculated(v: RealCalculated) -> fn(&Calculated) -> f64 {
     use RealCalculated as V;
     match v {
-        V::Epsilon => |c| c.derived.epsilon,
-        V::Omega => |c| c.derived.omega,
-        V::Zeta => |c| c.derived.zeta,
-        V::MotorWSync => |c| c.derived.w_sync,
-        V::RuleOmega => |c| c.derived.rule_omega,
-        V::RuleZeta => |c| c.derived.rule_zeta,
-        V::RulePhiZeta => |c| c.derived.phi_zeta,
-        V::RuleNen => |c| c.nen,
-        V::RuleDamped => |c| c.damped,
+        V::epsilon => |c| c.derived.epsilon,
+        V::omega => |c| c.derived.omega,
+        V::zeta => |c| c.derived.zeta,
+        V::motor_wSync => |c| c.derived.w_sync,
+        V::rule_omega => |c| c.derived.rule_omega,
+        V::rule_zeta => |c| c.derived.rule_zeta,
+        V::rule_PhiZeta => |c| c.derived.phi_zeta,
+        V::rule_nen => |c| c.nen,
+        V::rule_damped => |c| c.damped,
     }
 }
 
 pub(crate) fn integer_parameter(v: IntegerParameter) -> EnumField {
     match v {
-        IntegerParameter::LoadCase => enumeration!(LoadCase: load_case),
-        IntegerParameter::Direction => enumeration!(Direction: direction),
-        IntegerParameter::Drive => enumeration!(DriveLaw: drive),
-        IntegerParameter::BrakeLaw => enumeration!(BrakeLaw: brake.law),
+        IntegerParameter::loadCase => enumeration!(LoadCase: load_case),
+        IntegerParameter::direction => enumeration!(Direction: direction),
+        IntegerParameter::drive => enumeration!(DriveLaw: drive),
+        IntegerParameter::brake_law => enumeration!(BrakeLaw: brake.law),
     }
 }
 
@@ -153,21 +153,21 @@ pub(crate) fn integer_calculated(v: IntegerCalculated) -> fn(&Calculated) -> i32
 
 pub(crate) fn boolean_parameter(v: BooleanParameter) -> Field<Parameters, bool> {
     match v {
-        BooleanParameter::Preloaded => field!(preloaded),
-        BooleanParameter::BrakeNormalize => field!(brake.normalize),
+        BooleanParameter::preloaded => field!(preloaded),
+        BooleanParameter::brake_normalize => field!(brake.normalize),
     }
 }
 
 pub(crate) fn boolean_input(v: BooleanInput) -> Field<Inputs, bool> {
     match v {
-        BooleanInput::EmergencyStop => field!(emergency_stop),
+        BooleanInput::emergencyStop => field!(emergency_stop),
     }
 }
 
 pub(crate) fn boolean_output(v: BooleanOutput) -> fn(&Outputs) -> bool {
     match v {
-        BooleanOutput::BrakeHeld => |o| o.brake_held,
-        BooleanOutput::OnSupports => |o| o.on_supports,
+        BooleanOutput::brakeHeld => |o| o.brake_held,
+        BooleanOutput::onSupports => |o| o.on_supports,
     }
 }
 
@@ -337,9 +337,9 @@ mod tests {
     #[test]
     fn input_bindings_are_distinct_fields() {
         let mut i = Inputs::default();
-        (real_input(RealInput::DriveTorque).set)(&mut i, 1.0);
-        (real_input(RealInput::LoadTorque).set)(&mut i, 2.0);
-        (boolean_input(BooleanInput::EmergencyStop).set)(&mut i, true);
+        (real_input(RealInput::driveTorque).set)(&mut i, 1.0);
+        (real_input(RealInput::loadTorque).set)(&mut i, 2.0);
+        (boolean_input(BooleanInput::emergencyStop).set)(&mut i, true);
         assert_eq!(i, Inputs { emergency_stop: true, drive_torque: 1.0, load_torque: 2.0 });
     }
 
