@@ -934,4 +934,38 @@ mod tests {
             fmi2FreeInstance(c);
         }
     }
+
+    /// Instances share nothing: several run at once on their own threads.
+    #[test]
+    fn instances_run_in_parallel_threads() {
+        let handles: Vec<_> = (0..4)
+            .map(|n| {
+                // The address crosses the thread boundary; each instance is then
+                // used by its thread only, as FMI requires.
+                let c = component() as usize;
+                std::thread::spawn(move || {
+                    let c = c as fmi2Component;
+                    let m2 = [vr("M2")];
+                    let out = [vr("peakSpringTorque")];
+                    let mut peak = [0.0];
+                    // SAFETY: `c` is a live instance owned by this thread.
+                    unsafe {
+                        assert_eq!(fmi2SetReal(c, m2.as_ptr(), 1, [5.0 + n as f64].as_ptr()), OK);
+                        assert_eq!(fmi2EnterInitializationMode(c), OK);
+                        assert_eq!(fmi2ExitInitializationMode(c), OK);
+                        for k in 0..50 {
+                            assert_eq!(fmi2DoStep(c, k as f64 * 0.02, 0.02, 1), OK);
+                        }
+                        assert_eq!(fmi2GetReal(c, out.as_ptr(), 1, peak.as_mut_ptr()), OK);
+                        fmi2FreeInstance(c);
+                    }
+                    peak[0]
+                })
+            })
+            .collect();
+        let peaks: Vec<f64> = handles.into_iter().map(|h| h.join().unwrap()).collect();
+        for w in peaks.windows(2) {
+            assert!(w[0] < w[1], "each instance ran on its own M2: {peaks:?}");
+        }
+    }
 }

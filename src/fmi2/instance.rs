@@ -171,7 +171,20 @@ impl Instance {
         self.run.experiment = Experiment { tolerance, start_time, stop_time };
         self.run.time = start_time;
         self.preview = None;
-        Status::Ok
+        // The simulation clamps the tolerance to what it can honour; say so
+        // rather than silently integrating with another one.
+        let (tight, loose) = Simulation::TOLERANCE_RANGE;
+        match tolerance {
+            Some(tol) if !(tight..=loose).contains(&tol) => {
+                let used = tol.clamp(tight, loose);
+                self.log.status(
+                    Status::Warning,
+                    &format!("{}: tolerance = {tol:e} is outside [{tight:e}, {loose:e}]; the stepper uses {used:e}", F.name()),
+                );
+                Status::Warning
+            }
+            _ => Status::Ok,
+        }
     }
 
     pub(crate) fn enter_initialization_mode(&mut self) -> Status {
@@ -674,6 +687,9 @@ mod tests {
         assert_eq!(inst.setup_experiment(Some(1e-8), 2.0, Some(5.0)), Status::Ok);
         assert_eq!(inst.run.experiment, Experiment { tolerance: Some(1e-8), start_time: 2.0, stop_time: Some(5.0) });
         assert_eq!(inst.run.time, 2.0);
+        assert_eq!(inst.setup_experiment(Some(1e-15), 0.0, None), Status::Warning);
+        assert!(last_message(&inst).contains("the stepper uses 1e-12"), "{}", last_message(&inst));
+        assert_eq!(inst.log.captured().last().unwrap().1, LogCategory::logStatusWarning);
     }
 
     #[test]

@@ -24,9 +24,6 @@ use std::ffi::{CStr, CString};
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
 pub(crate) enum Status {
     Ok,
-    /// No call of this FMU warns yet; the status and its category exist so
-    /// that the mapping to log categories is complete.
-    #[allow(dead_code)]
     Warning,
     Discard,
     Error,
