@@ -33,7 +33,7 @@ fn duplicate_value_reference() {
 #[test]
 fn undefined_unit_and_display_unit() {
     assert_reports(&problems_after(r#"unit="kg.m2""#, r#"unit="kg.m3""#), r#"unit "kg.m3" is not defined"#);
-    assert_reports(&problems_after(r#"<Real unit="rad/s" min="0" start="102.1"/>"#, r#"<Real unit="rad/s" displayUnit="rps" min="0" start="102.1"/>"#), "display unit");
+    assert_reports(&problems_after(r#"displayUnit="rpm" min="0" start="102.1""#, r#"displayUnit="rps" min="0" start="102.1""#), "display unit");
     assert_reports(&problems_after(r#"<Real unit="rad"/>"#, "<Real/>"), "has no unit");
 }
 
