@@ -603,7 +603,7 @@ impl<S: Stepper<N>> Run<S> {
 mod snapshot {
     use super::*;
     use crate::model::drive::SlipRingBranch;
-    use crate::model::powertrain::{BrakeMode, DeckMode, Modes};
+    use crate::model::powertrain::{BrakeMode, DeckMode, Modes, DRIVE_BRANCH_MESSAGES, PHI2, W2};
 
     const TAG: &[u8; 4] = b"MBPT";
     pub(super) const VERSION: u32 = 1;
@@ -803,8 +803,52 @@ mod snapshot {
                 w.f(v);
             }
         }
+        // Events located but not yet reported (an input change just before the
+        // snapshot): part of the state, or a restore would never log them.
+        let queued: Vec<&Event> = s.queued.iter().flatten().collect();
+        w.f(queued.len() as f64);
+        for e in queued {
+            let (kind, t, value) = encode_event(e);
+            w.f(kind);
+            w.f(t);
+            w.f(value);
+        }
         let len = (out.len() - start) as u64;
         out[start + 8..start + 16].copy_from_slice(&len.to_le_bytes());
+    }
+
+    fn encode_event(e: &Event) -> (f64, f64, f64) {
+        match *e {
+            Event::EmergencyStop { t } => (0.0, t, 0.0),
+            Event::BrakeHeld { t, holding_torque } => (1.0, t, holding_torque),
+            Event::BrakeSlips { t, forward } => (2.0, t, if forward { 1.0 } else { 0.0 }),
+            Event::LiftOff { t } => (3.0, t, 0.0),
+            Event::Landing { t } => (4.0, t, 0.0),
+            Event::DriveBranch { t, what } => {
+                (5.0, t, DRIVE_BRANCH_MESSAGES.iter().position(|m| *m == what).unwrap_or(0) as f64)
+            }
+        }
+    }
+
+    fn decode_event(r: &mut Reader) -> Result<Event, StateError> {
+        let kind = r.count(5.0, "queued event")?;
+        let t = r.finite("queued event time")?;
+        let value = r.finite("queued event value")?;
+        let flag = || if value == 1.0 { Ok(true) } else if value == 0.0 { Ok(false) } else { Err(StateError::Corrupt { what: "queued event" }) };
+        Ok(match kind {
+            0 => Event::EmergencyStop { t },
+            1 => Event::BrakeHeld { t, holding_torque: value },
+            2 => Event::BrakeSlips { t, forward: flag()? },
+            3 => Event::LiftOff { t },
+            4 => Event::Landing { t },
+            _ => {
+                let i = value as usize;
+                if value.fract() != 0.0 || !(0.0..DRIVE_BRANCH_MESSAGES.len() as f64).contains(&value) {
+                    return Err(StateError::Corrupt { what: "queued event" });
+                }
+                Event::DriveBranch { t, what: DRIVE_BRANCH_MESSAGES[i] }
+            }
+        })
     }
 
     /// Checks the header and the parameters; returns the recorded tolerance,
@@ -875,7 +919,7 @@ mod snapshot {
         let deck = if r.b("deck mode")? { DeckMode::OnSupports } else { DeckMode::Free };
         let kind = r.count(2.0, "drive branch")?;
         let n = r.finite("drive branch")?;
-        if n.fract() != 0.0 || n.abs() > 1e6 {
+        if n.fract() != 0.0 || n < 0.0 || n > run.pt.drive.ring.last_tooth() as f64 {
             return Err(StateError::Corrupt { what: "drive branch" });
         }
         let drive_branch = match kind {
@@ -917,21 +961,89 @@ mod snapshot {
             }
             None
         };
+        let n_queued = r.count(SETTLE_LIMIT as f64 + 1.0, "queued events")? as usize;
+        let mut queued = [None; SETTLE_LIMIT + 1];
+        for q in queued.iter_mut().take(n_queued) {
+            *q = Some(decode_event(&mut r)?);
+        }
         if r.words.next().is_some() {
             return Err(StateError::Corrupt { what: "trailing data" });
         }
+        let modes = Modes { emergency_stop, brake, brake_clipped, deck, drive_branch };
+        check_consistency(run, &modes, t, &y, peak, peak_time, &stepper, seg.as_ref())?;
         // Everything read and checked: only now touch the run.
         run.t = t;
         run.y = y;
         run.inputs = inputs;
         run.pt.loads = Loads { drive_torque: inputs.drive_torque, load_torque: inputs.load_torque };
-        run.pt.modes = Modes { emergency_stop, brake, brake_clipped, deck, drive_branch };
+        run.pt.modes = modes;
         run.peak = peak;
         run.peak_time = peak_time;
         run.impact_energy = impact_energy;
         run.stepper = stepper;
         run.seg = seg;
-        run.queued = [None; SETTLE_LIMIT + 1];
+        run.queued = queued;
         Ok(())
+    }
+
+    /// The modes must be those the state is in, and the step under way must
+    /// belong to this time and this stepper: a state that passes the format
+    /// checks but not these would integrate the wrong equations.
+    #[allow(clippy::too_many_arguments)]
+    fn check_consistency<S: Stepper<N>>(
+        run: &Run<S>,
+        modes: &Modes,
+        t: f64,
+        y: &State,
+        peak: f64,
+        peak_time: f64,
+        stepper: &S,
+        seg: Option<&Segment<S::Dense>>,
+    ) -> Result<(), StateError> {
+        let bad = |what| Err(StateError::Corrupt { what });
+        let mut pt = run.pt;
+        pt.modes = *modes;
+        let w1 = Powertrain::w1(y);
+        if modes.brake == BrakeMode::Stuck && w1 != 0.0 {
+            return bad("brake held while J1 turns");
+        }
+        if modes.brake == BrakeMode::Forward && w1 < 0.0 || modes.brake == BrakeMode::Backward && w1 > 0.0 {
+            return bad("brake sliding against the direction of J1");
+        }
+        if modes.deck == DeckMode::OnSupports && (y[W2] != 0.0 || y[PHI2] != 0.0) {
+            return bad("deck on its supports while it moves");
+        }
+        let sliding = matches!(modes.brake, BrakeMode::Forward | BrakeMode::Backward);
+        if modes.brake_clipped && !(sliding && pt.brake.law == crate::BrakeLaw::Smoothed) {
+            return bad("brake clipping without a sliding smoothed brake");
+        }
+        // Every switching function of the restored modes must hold (to rounding).
+        for sw in pt.switches().iter() {
+            let g = pt.switch_value(sw, y);
+            let scale = 1.0 + pt.switch_value(sw, &State::zeros()).abs();
+            if !(g >= -1e-6 * scale) {
+                return bad("modes do not match the state (a switching function is violated)");
+            }
+        }
+        if !(peak >= 0.0 && peak_time <= t && peak >= (pt.shaft.k * y[THETA]).abs() * (1.0 - 1e-12)) {
+            return bad("peak");
+        }
+        match seg {
+            None if stepper.t() != t || stepper.y() != *y => bad("stepper not at the communication point"),
+            None => Ok(()),
+            Some(seg) => {
+                let (t0, t1) = (seg.dense.t0(), seg.dense.t1());
+                if (t1 - stepper.t()).abs() > 4.0 * f64::EPSILON * t1.abs().max(1.0) {
+                    return bad("step under way does not end where the stepper is");
+                }
+                if seg.pending.is_some_and(|p| !pt.switches().iter().any(|s| s == p)) {
+                    return bad("pending event that the modes do not watch");
+                }
+                if seg.candidates[..seg.n_candidates].iter().any(|&(tc, v)| !(tc >= t0 && tc <= seg.end && v >= 0.0)) {
+                    return bad("twist extremum outside the step");
+                }
+                Ok(())
+            }
+        }
     }
 }

@@ -356,7 +356,70 @@ fn snapshot_refuses_corrupt_or_foreign_bytes() {
             let i = 16 + (x as usize) % (b.len() - 16);
             b[i] = (x >> 32) as u8;
         }
-        let _ = Simulation::deserialize(&b, &p);
+        // Refused, or restored into a run that goes on without NaN or panic.
+        if let Ok(mut r) = Simulation::deserialize(&b, &p) {
+            if r.advance(r.time() + 0.5, &mut |_| {}).is_ok() {
+                let o = r.outputs();
+                assert!([o.phi1, o.phi2, o.w1, o.w2, o.spring_torque, o.peak_spring_torque].iter().all(|x| x.is_finite()));
+            }
+        }
+    }
+}
+
+/// Overwrite the f64 word at `index` (0 = first word after the 16-byte header).
+fn poke(bytes: &[u8], index: usize, value: f64) -> Vec<u8> {
+    let mut b = bytes.to_vec();
+    b[16 + 8 * index..24 + 8 * index].copy_from_slice(&value.to_le_bytes());
+    b
+}
+
+#[test]
+fn snapshot_refuses_modes_that_contradict_the_state() {
+    use movable_bridge_powertrain::simulation::StateError;
+    // Word layout after the 24 parameters: tolerance, order, t, y[8],
+    // 3 inputs, peak, peak time, impact energy, then the modes: emergency
+    // stop, brake mode, clipping, deck, branch kind, branch index.
+    let modes = 24 + 2 + 1 + 8 + 3 + 3;
+    let p = Parameters { drive: DriveLaw::SlipRing, ..Parameters::default() };
+    let mut s = sim(p, 1e-6);
+    run_to(&mut s, 0.3);
+    let mut bytes = Vec::new();
+    s.serialize(&mut bytes);
+    Simulation::deserialize(&bytes, &p).expect("own state");
+    let corrupt = |b: Vec<u8>, what: &str| {
+        assert!(matches!(Simulation::deserialize(&b, &p), Err(StateError::Corrupt { .. })), "{what} accepted");
+    };
+    corrupt(poke(&bytes, modes + 1, 3.0), "held brake while turning (and no emergency stop)");
+    corrupt(poke(&poke(&bytes, modes, 1.0), modes + 1, 3.0), "held brake while J1 turns");
+    corrupt(poke(&bytes, modes + 5, 2.0), "saw-tooth 2 at u well below 2 / b0");
+    corrupt(poke(&bytes, modes + 5, 1e9), "tooth index beyond the last tooth");
+    corrupt(poke(&bytes, modes + 2, 1.0), "clipping without a sliding smoothed brake");
+    corrupt(poke(&bytes, 24 + 2 + 1 + 8 + 3, -1.0), "negative peak");
+}
+
+#[test]
+fn snapshot_round_trips_in_every_mode_and_keeps_queued_events() {
+    let on_supports = Parameters { preloaded: false, ..Parameters::default() };
+    let braking = Parameters { load_case: LoadCase::BrakingAtFullSpeed, ..Parameters::default() };
+    // (parameters, time, emergency stop input just before the snapshot)
+    for (p, t, stop) in [(on_supports, 0.05, false), (braking, 3.0, false), (Parameters::default(), 1.0, true), (braking, 0.0, false)] {
+        let mut a = sim(p, 1e-6);
+        if t > 0.0 {
+            run_to(&mut a, t); // (at t = 0 this would already report the load case's stop)
+        }
+        if stop {
+            a.set_inputs(Inputs { emergency_stop: true, ..Inputs::default() });
+        }
+        let mut bytes = Vec::new();
+        a.serialize(&mut bytes);
+        let mut b = Simulation::deserialize(&bytes, &p).expect("own state");
+        assert_eq!(a.outputs(), b.outputs());
+        let (ea, eb) = (run_to(&mut a, t + 3.0), run_to(&mut b, t + 3.0));
+        assert_eq!(ea, eb, "the same events, queued ones included");
+        assert_eq!(a.outputs(), b.outputs());
+        if stop || p.load_case == LoadCase::BrakingAtFullSpeed && t == 0.0 {
+            assert!(matches!(ea.first(), Some(Event::EmergencyStop { .. })), "{ea:?}");
+        }
     }
 }
 

@@ -185,6 +185,9 @@ impl fmt::Display for ParamError {
 
 impl std::error::Error for ParamError {}
 
+/// Most slip-ring saw-tooth steps below the breakdown speed.
+pub const MAX_TEETH: f64 = 10_000.0;
+
 /// A domain rule on one value.
 #[derive(Clone, Copy)]
 enum Rule {
@@ -277,6 +280,17 @@ impl Parameters {
             });
         }
         crate::model::drive::SquirrelCage::from_data(m)?;
+        // Each saw-tooth is a located event; a real starter has a handful of
+        // resistor steps, and an absurd count would overflow the tooth index.
+        let teeth = m.b0 * (1.0 - m.sb);
+        if teeth > MAX_TEETH {
+            return Err(ParamError::Inconsistent {
+                names: "motor.b0, motor.sb",
+                message: format!(
+                    "motor.b0 (1 - motor.sb) = {teeth} saw-tooth steps below breakdown; at most {MAX_TEETH} are supported"
+                ),
+            });
+        }
         Ok(())
     }
 
@@ -348,6 +362,17 @@ mod tests {
         let mut p = Parameters::default();
         p.motor.mst = 20.0;
         assert_eq!(p.validate().unwrap_err().names(), "motor.Mst, motor.Mbd");
+    }
+
+    #[test]
+    fn absurd_saw_tooth_counts_are_refused() {
+        let mut p = Parameters::default();
+        p.motor.b0 = 1e10;
+        let e = p.validate().unwrap_err();
+        assert_eq!(e.names(), "motor.b0, motor.sb");
+        assert!(e.to_string().contains("at most 10000"), "{e}");
+        p.motor.b0 = MAX_TEETH / (1.0 - p.motor.sb);
+        p.validate().unwrap();
     }
 
     #[test]

@@ -159,6 +159,14 @@ impl SwitchSet {
     }
 }
 
+/// The log texts of slip-ring branch changes (indexed, so a saved state can name them).
+pub const DRIVE_BRANCH_MESSAGES: [&str; 4] = [
+    "slip-ring resistors all cut out: natural motor curve",
+    "slip-ring: next resistor step",
+    "slip-ring: back to the previous resistor step",
+    "slip-ring: speed below standstill",
+];
+
 /// What a mode change did, for the run's log.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Transition {
@@ -444,12 +452,12 @@ impl Powertrain {
                 let next = self.drive.ring.next_branch(self.modes.drive_branch, up);
                 self.modes.drive_branch = next;
                 Transition::DriveBranch {
-                    what: match next {
-                        SlipRingBranch::Natural => "slip-ring resistors all cut out: natural motor curve",
-                        SlipRingBranch::Sawtooth(_) if up => "slip-ring: next resistor step",
-                        SlipRingBranch::Sawtooth(_) => "slip-ring: back to the previous resistor step",
-                        SlipRingBranch::Standstill => "slip-ring: speed below standstill",
-                    },
+                    what: DRIVE_BRANCH_MESSAGES[match next {
+                        SlipRingBranch::Natural => 0,
+                        SlipRingBranch::Sawtooth(_) if up => 1,
+                        SlipRingBranch::Sawtooth(_) => 2,
+                        SlipRingBranch::Standstill => 3,
+                    }],
                 }
             }
         }
