@@ -69,11 +69,24 @@ fn main() {
         None => fail(&format!("{} lacks the marker {VARIABLES_MARKER}", doc_path.display())),
     };
     let read = |p: &Path| fs::read(p).unwrap_or_else(|e| fail(&format!("cannot read {}: {e}", p.display())));
-    let files: Vec<(String, Vec<u8>)> = vec![
+    let mut files: Vec<(String, Vec<u8>)> = vec![
         ("modelDescription.xml".into(), xml.clone().into_bytes()),
         (format!("binaries/{platform}/{fmu_lib_name}"), read(&lib)),
         ("documentation/index.html".into(), doc.into_bytes()),
     ];
+    // The rest of the documentation folder (figures the page shows) as it is.
+    let doc_dir = root.join("modelDescription/documentation");
+    let mut extra: Vec<_> = fs::read_dir(&doc_dir)
+        .unwrap_or_else(|e| fail(&format!("cannot list {}: {e}", doc_dir.display())))
+        .flatten()
+        .map(|entry| entry.path())
+        .filter(|p| p.is_file() && p.file_name().is_some_and(|n| n != "index.html"))
+        .collect();
+    extra.sort();
+    for p in extra {
+        let name = p.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+        files.push((format!("documentation/{name}"), read(&p)));
+    }
     fs::create_dir_all(&fmu_dir).unwrap_or_else(|e| fail(&format!("cannot create {}: {e}", fmu_dir.display())));
     write_zip(&fmu_path, &files);
 }

@@ -123,7 +123,7 @@ def run(fmu=DEFAULT_FMU, out=os.path.join(HERE, "..", "out"), stop_time=10.0, ou
     write_csv(rows, os.path.join(out, "peaks.csv"))
     log("")
     log(format_table(rows))
-    log(f"\n{len(vs)} runs in {time.perf_counter() - t_all:.2f} s; table in {os.path.join(out, 'peaks.csv')}")
+    log(f"\n{len(vs)} runs in {time.perf_counter() - t_all:.2f} s; table in {os.path.relpath(os.path.join(out, 'peaks.csv'))}")
     if plots:
         written = make_plots(vs, out, md)
         log("figures: " + ", ".join(os.path.relpath(p) for p in written))
