@@ -100,8 +100,12 @@ def test_validate_reports_no_problems():
 
 def test_fmu_layout():
     with zipfile.ZipFile(FMU) as z:
-        assert sorted(z.namelist()) == ["binaries/linux64/MovableBridgePowertrain.so",
-                                        "documentation/index.html", "modelDescription.xml"]
+        docs = os.path.join(os.path.dirname(__file__), "..", "..", "modelDescription", "documentation")
+        figures = ["documentation/" + f for f in os.listdir(docs) if f != "index.html"]
+        assert sorted(z.namelist()) == sorted(["binaries/linux64/MovableBridgePowertrain.so",
+                                               "documentation/index.html", "modelDescription.xml"] + figures)
+        for f in figures:
+            assert f.split("/")[1] in z.read("documentation/index.html").decode(), f"{f} shown by index.html"
         doc = z.read("documentation/index.html").decode()
         assert "<!-- VARIABLES -->" not in doc and "<code>rule.PhiZeta</code>" in doc
 
