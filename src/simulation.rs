@@ -75,13 +75,18 @@ pub enum SimError {
     StepBudget { t: f64, steps: u64 },
     StepSizeUnderflow { t: f64 },
     NonFinite { t: f64 },
+    /// Mode changes follow each other without the time moving on.
+    Chattering { t: f64 },
 }
 
 impl SimError {
     /// The time up to which the run is valid.
     pub fn time(&self) -> f64 {
         match *self {
-            SimError::StepBudget { t, .. } | SimError::StepSizeUnderflow { t } | SimError::NonFinite { t } => t,
+            SimError::StepBudget { t, .. }
+            | SimError::StepSizeUnderflow { t }
+            | SimError::NonFinite { t }
+            | SimError::Chattering { t } => t,
         }
     }
 }
@@ -97,6 +102,10 @@ impl fmt::Display for SimError {
                 write!(f, "step size underflow at t = {t} s (the model is too stiff for the tolerance)")
             }
             SimError::NonFinite { t } => write!(f, "state became NaN or infinite at t = {t} s"),
+            SimError::Chattering { t } => write!(
+                f,
+                "mode changes chatter at t = {t} s without the time moving on (the model cannot leave this point)"
+            ),
         }
     }
 }
@@ -142,9 +151,13 @@ impl OdeSystem<N> for ModeRhs<'_> {
 
 /// Most internal steps one `advance` may take before it gives up (bounds the
 /// time of any call, however long the communication step).
-pub const STEP_BUDGET: u64 = 20_000_000;
+pub const STEP_BUDGET: u64 = 2_000_000;
 /// Most mode changes at one instant before the remaining ones wait a step.
 const SETTLE_LIMIT: usize = 16;
+/// Points per step at which the switching functions are sampled.
+const EVENT_SAMPLES: usize = 8;
+/// Events in a row without the time moving before a run is declared stuck.
+const STALL_LIMIT: u32 = 64;
 /// Most located extrema of the twist kept per step.
 const MAX_CANDIDATES: usize = 8;
 
@@ -319,7 +332,8 @@ impl<S: Stepper<N>> Run<S> {
         // against at least these, so that a state passing through zero does
         // not force tiny steps.
         let torque = params.m2.abs().max(params.m1.abs()).max(params.motor.mbd).max(params.brake.mmax).max(1e-6);
-        let twist = torque / params.k;
+        // Finite even for extreme (valid) data, or the error control would vanish.
+        let twist = (torque / params.k).min(1e300);
         let speed = params.wn.max(params.w0.abs());
         let scale = SVector::<f64, N>::from([twist, twist.max(1.0), twist * d.omega, speed, 0.0, 0.0, 0.0, 0.0]);
         // The stepper aims at a tenth of the requested tolerance per step, so
@@ -437,6 +451,7 @@ impl<S: Stepper<N>> Run<S> {
             return Err(SimError::NonFinite { t: self.t });
         }
         let mut steps = 0u64;
+        let mut stalled = 0u32;
         while t_end > self.t {
             let seg = match self.seg {
                 Some(seg) => seg,
@@ -462,6 +477,13 @@ impl<S: Stepper<N>> Run<S> {
             self.y = y;
             self.seg = None;
             if let Some(s) = seg.pending {
+                // Events that keep the clock still: a model that cannot leave
+                // this point (Zeno) must stop with a clear error, not spin.
+                stalled = if seg.end <= seg.dense.t0() { stalled + 1 } else { 0 };
+                if stalled > STALL_LIMIT {
+                    self.flush_queue(on_event);
+                    return Err(SimError::Chattering { t: self.t });
+                }
                 self.apply(s);
                 self.settle_and_restart(None);
                 self.flush_queue(on_event);
@@ -485,62 +507,48 @@ impl<S: Stepper<N>> Run<S> {
     }
 
     /// The earliest switching function that turns negative inside the step.
+    /// Each is sampled at `EVENT_SAMPLES` points of the step, so a crossing
+    /// and back within less than that fraction of a step goes unseen.
     fn locate_event(&self, dense: &S::Dense) -> (f64, Option<Switch>) {
+        let switches = self.pt.switches();
         let (t0, t1) = (dense.t0(), dense.t1());
-        let mut first: Option<(f64, Switch)> = None;
-        for s in self.pt.switches().iter() {
-            let g = |t: f64| self.pt.switch_value(s, &dense.eval(t));
+        if switches.is_empty() {
+            return (t1, None);
+        }
+        let mut ga = [0.0; 8];
+        for (i, s) in switches.iter().enumerate() {
             // At the start of a step the state is the exact restart point.
-            let g0 = self.pt.switch_value(s, &self.y);
-            if !(g0 >= 0.0) {
-                // Chattering at this very instant: let this step pass.
-                continue;
+            ga[i] = self.pt.switch_value(s, &self.y);
+            if !(ga[i] >= 0.0) {
+                // Due already (a restored state, or more changes at one instant
+                // than the settle limit): handle it here and now.
+                return (t0, Some(s));
             }
-            let (mut ta, mut ga) = (t0, g0);
-            for tb in [t0 + 0.5 * (t1 - t0), t1] {
-                if first.is_some_and(|(tf, _)| tf <= ta) {
-                    break;
-                }
-                let gb = g(tb);
+        }
+        let mut ta = t0;
+        for j in 1..=EVENT_SAMPLES {
+            let tb = if j == EVENT_SAMPLES { t1 } else { t0 + (t1 - t0) * (j as f64 / EVENT_SAMPLES as f64) };
+            let yb = dense.eval(tb);
+            let mut first: Option<(f64, Switch)> = None;
+            for (i, s) in switches.iter().enumerate() {
+                let gb = self.pt.switch_value(s, &yb);
                 if gb < 0.0 {
-                    if ta == t0 && ga == 0.0 {
-                        // The switch starts on its boundary: the step restarts
-                        // at the event that entered this mode (a lift-off
-                        // starts the landing switch at phi2 = 0, a slip the
-                        // stop switch at w1 = 0). A root at t0 would re-enter
-                        // the old mode at the same instant, again and again;
-                        // the crossing is where g comes back down after it has
-                        // left zero. Find a point where it is positive; if g
-                        // is negative right after t0, t0 is the crossing.
-                        let mut dt = 0.5 * (tb - t0);
-                        for _ in 0..64 {
-                            let gt = g(t0 + dt);
-                            if gt > 0.0 {
-                                (ta, ga) = (t0 + dt, gt);
-                                break;
-                            }
-                            dt *= 0.5;
-                        }
-                    }
+                    let g = |t: f64| self.pt.switch_value(s, &dense.eval(t));
                     // The end just past the crossing: there the new mode's
                     // switching functions already hold, so it cannot flip back.
-                    // A search that lands on an exact zero stops there with
-                    // the far end of its bracket untouched: the zero is the
-                    // crossing, and `hi` may lie anywhere up to `tb`.
-                    let br = root_bracket(g, ta, tb, ga, gb);
-                    let root = if br.g_lo == 0.0 { br.lo } else { br.hi };
+                    let root = root_bracket(g, ta, tb, ga[i], gb).hi;
                     if first.is_none_or(|(tf, _)| root < tf) {
                         first = Some((root, s));
                     }
-                    break;
                 }
-                (ta, ga) = (tb, gb);
+                ga[i] = gb;
             }
+            if let Some((t, s)) = first {
+                return (t, Some(s));
+            }
+            ta = tb;
         }
-        match first {
-            Some((t, s)) => (t, Some(s)),
-            None => (t1, None),
-        }
+        (t1, None)
     }
 
     /// Where the twist has an extremum inside the segment: roots of the slope
@@ -607,7 +615,7 @@ impl<S: Stepper<N>> Run<S> {
 mod snapshot {
     use super::*;
     use crate::model::drive::SlipRingBranch;
-    use crate::model::powertrain::{BrakeMode, DeckMode, Modes};
+    use crate::model::powertrain::{BrakeMode, DeckMode, Modes, DRIVE_BRANCH_MESSAGES, PHI2, W2};
 
     const TAG: &[u8; 4] = b"MBPT";
     pub(super) const VERSION: u32 = 1;
@@ -807,8 +815,52 @@ mod snapshot {
                 w.f(v);
             }
         }
+        // Events located but not yet reported (an input change just before the
+        // snapshot): part of the state, or a restore would never log them.
+        let queued: Vec<&Event> = s.queued.iter().flatten().collect();
+        w.f(queued.len() as f64);
+        for e in queued {
+            let (kind, t, value) = encode_event(e);
+            w.f(kind);
+            w.f(t);
+            w.f(value);
+        }
         let len = (out.len() - start) as u64;
         out[start + 8..start + 16].copy_from_slice(&len.to_le_bytes());
+    }
+
+    fn encode_event(e: &Event) -> (f64, f64, f64) {
+        match *e {
+            Event::EmergencyStop { t } => (0.0, t, 0.0),
+            Event::BrakeHeld { t, holding_torque } => (1.0, t, holding_torque),
+            Event::BrakeSlips { t, forward } => (2.0, t, if forward { 1.0 } else { 0.0 }),
+            Event::LiftOff { t } => (3.0, t, 0.0),
+            Event::Landing { t } => (4.0, t, 0.0),
+            Event::DriveBranch { t, what } => {
+                (5.0, t, DRIVE_BRANCH_MESSAGES.iter().position(|m| *m == what).unwrap_or(0) as f64)
+            }
+        }
+    }
+
+    fn decode_event(r: &mut Reader) -> Result<Event, StateError> {
+        let kind = r.count(5.0, "queued event")?;
+        let t = r.finite("queued event time")?;
+        let value = r.finite("queued event value")?;
+        let flag = || if value == 1.0 { Ok(true) } else if value == 0.0 { Ok(false) } else { Err(StateError::Corrupt { what: "queued event" }) };
+        Ok(match kind {
+            0 => Event::EmergencyStop { t },
+            1 => Event::BrakeHeld { t, holding_torque: value },
+            2 => Event::BrakeSlips { t, forward: flag()? },
+            3 => Event::LiftOff { t },
+            4 => Event::Landing { t },
+            _ => {
+                let i = value as usize;
+                if value.fract() != 0.0 || !(0.0..DRIVE_BRANCH_MESSAGES.len() as f64).contains(&value) {
+                    return Err(StateError::Corrupt { what: "queued event" });
+                }
+                Event::DriveBranch { t, what: DRIVE_BRANCH_MESSAGES[i] }
+            }
+        })
     }
 
     /// Checks the header and the parameters; returns the recorded tolerance,
@@ -879,7 +931,7 @@ mod snapshot {
         let deck = if r.b("deck mode")? { DeckMode::OnSupports } else { DeckMode::Free };
         let kind = r.count(2.0, "drive branch")?;
         let n = r.finite("drive branch")?;
-        if n.fract() != 0.0 || n.abs() > 1e6 {
+        if n.fract() != 0.0 || n < 0.0 || n > run.pt.drive.ring.last_tooth() as f64 {
             return Err(StateError::Corrupt { what: "drive branch" });
         }
         let drive_branch = match kind {
@@ -921,21 +973,89 @@ mod snapshot {
             }
             None
         };
+        let n_queued = r.count(SETTLE_LIMIT as f64 + 1.0, "queued events")? as usize;
+        let mut queued = [None; SETTLE_LIMIT + 1];
+        for q in queued.iter_mut().take(n_queued) {
+            *q = Some(decode_event(&mut r)?);
+        }
         if r.words.next().is_some() {
             return Err(StateError::Corrupt { what: "trailing data" });
         }
+        let modes = Modes { emergency_stop, brake, brake_clipped, deck, drive_branch };
+        check_consistency(run, &modes, t, &y, peak, peak_time, &stepper, seg.as_ref())?;
         // Everything read and checked: only now touch the run.
         run.t = t;
         run.y = y;
         run.inputs = inputs;
         run.pt.loads = Loads { drive_torque: inputs.drive_torque, load_torque: inputs.load_torque };
-        run.pt.modes = Modes { emergency_stop, brake, brake_clipped, deck, drive_branch };
+        run.pt.modes = modes;
         run.peak = peak;
         run.peak_time = peak_time;
         run.impact_energy = impact_energy;
         run.stepper = stepper;
         run.seg = seg;
-        run.queued = [None; SETTLE_LIMIT + 1];
+        run.queued = queued;
         Ok(())
+    }
+
+    /// The modes must be those the state is in, and the step under way must
+    /// belong to this time and this stepper: a state that passes the format
+    /// checks but not these would integrate the wrong equations.
+    #[allow(clippy::too_many_arguments)]
+    fn check_consistency<S: Stepper<N>>(
+        run: &Run<S>,
+        modes: &Modes,
+        t: f64,
+        y: &State,
+        peak: f64,
+        peak_time: f64,
+        stepper: &S,
+        seg: Option<&Segment<S::Dense>>,
+    ) -> Result<(), StateError> {
+        let bad = |what| Err(StateError::Corrupt { what });
+        let mut pt = run.pt;
+        pt.modes = *modes;
+        let w1 = Powertrain::w1(y);
+        if modes.brake == BrakeMode::Stuck && w1 != 0.0 {
+            return bad("brake held while J1 turns");
+        }
+        if modes.brake == BrakeMode::Forward && w1 < 0.0 || modes.brake == BrakeMode::Backward && w1 > 0.0 {
+            return bad("brake sliding against the direction of J1");
+        }
+        if modes.deck == DeckMode::OnSupports && (y[W2] != 0.0 || y[PHI2] != 0.0) {
+            return bad("deck on its supports while it moves");
+        }
+        let sliding = matches!(modes.brake, BrakeMode::Forward | BrakeMode::Backward);
+        if modes.brake_clipped && !(sliding && pt.brake.law == crate::BrakeLaw::Smoothed) {
+            return bad("brake clipping without a sliding smoothed brake");
+        }
+        // Every switching function of the restored modes must hold (to rounding).
+        for sw in pt.switches().iter() {
+            let g = pt.switch_value(sw, y);
+            let scale = 1.0 + pt.switch_value(sw, &State::zeros()).abs();
+            if !(g >= -1e-6 * scale) {
+                return bad("modes do not match the state (a switching function is violated)");
+            }
+        }
+        if !(peak >= 0.0 && peak_time <= t && peak >= (pt.shaft.k * y[THETA]).abs() * (1.0 - 1e-12)) {
+            return bad("peak");
+        }
+        match seg {
+            None if stepper.t() != t || stepper.y() != *y => bad("stepper not at the communication point"),
+            None => Ok(()),
+            Some(seg) => {
+                let (t0, t1) = (seg.dense.t0(), seg.dense.t1());
+                if (t1 - stepper.t()).abs() > 4.0 * f64::EPSILON * t1.abs().max(1.0) {
+                    return bad("step under way does not end where the stepper is");
+                }
+                if seg.pending.is_some_and(|p| !pt.switches().iter().any(|s| s == p)) {
+                    return bad("pending event that the modes do not watch");
+                }
+                if seg.candidates[..seg.n_candidates].iter().any(|&(tc, v)| !(tc >= t0 && tc <= seg.end && v >= 0.0)) {
+                    return bad("twist extremum outside the step");
+                }
+                Ok(())
+            }
+        }
     }
 }
