@@ -534,9 +534,29 @@ impl<S: Stepper<N>> Run<S> {
                 let gb = self.pt.switch_value(s, &yb);
                 if gb < 0.0 {
                     let g = |t: f64| self.pt.switch_value(s, &dense.eval(t));
+                    let (mut t_pos, mut g_pos) = (ta, ga[i]);
+                    if ta == t0 && g_pos == 0.0 {
+                        // The switch starts on its boundary: the step restarts
+                        // at the event that entered this mode (a slip starts
+                        // the stop switch at w1 = 0, a lift-off the landing
+                        // switch at phi2 = 0). A root at t0 would re-enter the
+                        // old mode at the same instant, again and again; the
+                        // crossing is where g comes back down after it has
+                        // left zero. Find a point where it is positive; if g
+                        // is negative right after t0, t0 is the crossing.
+                        let mut dt = 0.5 * (tb - t0);
+                        for _ in 0..64 {
+                            let gt = g(t0 + dt);
+                            if gt > 0.0 {
+                                (t_pos, g_pos) = (t0 + dt, gt);
+                                break;
+                            }
+                            dt *= 0.5;
+                        }
+                    }
                     // The end just past the crossing: there the new mode's
                     // switching functions already hold, so it cannot flip back.
-                    let root = root_bracket(g, ta, tb, ga[i], gb).hi;
+                    let root = root_bracket(g, t_pos, tb, g_pos, gb).hi;
                     if first.is_none_or(|(tf, _)| root < tf) {
                         first = Some((root, s));
                     }

@@ -448,6 +448,37 @@ fn brake_that_slips_and_stops_at_the_same_instant_does_not_livelock() {
     }
 }
 
+/// Found by the random test on main's 8-sample event locator (whose stall
+/// guard ends the run with a chattering error instead of the step budget):
+/// an emergency stop with no holding capacity (Mhold = 0) and a steep
+/// smoothed brake; held, slips at once, and the stop switch, starting at
+/// w1 = 0, was taken to cross at the slip itself. Shrunk by hand from the
+/// proptest case to round values.
+#[test]
+fn brake_with_no_holding_capacity_slips_without_livelock() {
+    let mut p = Parameters {
+        load_case: LoadCase::AcceleratingAtSpeed,
+        drive: DriveLaw::External,
+        j1: 0.283,
+        j2: 9.0,
+        k: 76.0,
+        c: 0.51,
+        m2: 17.8,
+        wn: 5.14,
+        ..Parameters::default()
+    };
+    p.brake = BrakeData { law: BrakeLaw::Smoothed, mmax: 7.13, mhold: 0.0, c1: 88.0, c2: 0.4, normalize: true };
+    let inputs = Inputs { emergency_stop: false, drive_torque: -11.0, load_torque: 0.0 };
+    for tol in [1e-6, 1e-8, 1e-10] {
+        let mut s = Simulation::new(p, 0.0, Some(tol), inputs).unwrap();
+        let mut guard = chatter_guard();
+        s.advance(1.07, &mut guard).unwrap();
+        s.set_inputs(Inputs { emergency_stop: true, ..inputs });
+        s.advance(10.0, &mut guard).unwrap_or_else(|e| panic!("tol {tol:e}: {e}"));
+        assert!(outputs_finite(&s.outputs()));
+    }
+}
+
 /// Found as: energy residual 2.2e-2 J at tol 1e-8 (slip-ring drive). After
 /// the switch onto the first saw-tooth, whose slope makes the drive law stiff
 /// (dMd/dw1 / J1 = -477 1/s), the stepper restarted with the step size of the
