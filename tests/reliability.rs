@@ -221,6 +221,22 @@ fn starting_torque_is_positive_below_breakdown_and_free_of_a_pole() {
     }
 }
 
+/// The pole refusal is the log line the importer sees: it must name the
+/// three motor values with the values set and the bound Mst has to keep,
+/// not only |a1| and 2 sb (rounded to two decimals, "0.80 >= 0.80" at the
+/// boundary).
+#[test]
+fn pole_refusal_names_the_motor_data_with_their_values() {
+    for sb in [0.05, 0.4, 0.95] {
+        let p = motor_at(sb, 1.0 + 1e-9);
+        let msg = p.validate().unwrap_err().to_string();
+        for (name, value) in [("motor.Mst", p.motor.mst), ("motor.Mbd", p.motor.mbd), ("motor.sb", p.motor.sb)] {
+            assert!(msg.contains(&format!("{name} = {value}")), "{msg}");
+        }
+        assert!(msg.contains(&format!("{}", mst_pole(sb, p.motor.mbd))) || msg.contains("must be <"), "states the bound: {msg}");
+    }
+}
+
 #[test]
 fn every_enumeration_refuses_indices_outside_its_items() {
     for (lo, hi, f) in [

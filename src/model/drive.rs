@@ -27,7 +27,8 @@ pub struct SquirrelCage {
 
 impl SquirrelCage {
     /// Coefficients from manufacturer data; refuses data whose curve has a pole
-    /// (`motor data inconsistent: |a1| = 0.93 >= 2 sb = 0.80, the torque-slip curve has a pole`).
+    /// (`motor data inconsistent: |a1| = 0.93 >= 2 sb = 0.80, the torque-slip curve has a pole
+    /// (motor.Mst = 15.82, motor.Mbd = 19.11, motor.sb = 0.4: motor.Mst must be < ... = 15.6...)`).
     pub fn from_data(m: &MotorData) -> Result<Self, ParamError> {
         let (mst, mbd, sb) = (m.mst, m.mbd, m.sb);
         // Each test is written so that NaN fails it: NaN compares false.
@@ -55,8 +56,13 @@ impl SquirrelCage {
         // overflowing data gives a1 = NaN, which must be refused as well.
         let no_pole = a1.abs() < 2.0 * sb;
         if !no_pole {
+            // |a1| < 2 sb <=> Mst < 4 Mbd sb / (1 + sb)^2 (the other side,
+            // a1 > -2 sb, is Mst (1 - sb)^2 > 0): the bound the user can act on.
+            let mst_max = 4.0 * mbd * sb / ((1.0 + sb) * (1.0 + sb));
             return Err(inconsistent(format!(
-                "motor data inconsistent: |a1| = {:.2} >= 2 sb = {:.2}, the torque-slip curve has a pole",
+                "motor data inconsistent: |a1| = {:.2} >= 2 sb = {:.2}, the torque-slip curve has a pole \
+                 (motor.Mst = {mst}, motor.Mbd = {mbd}, motor.sb = {sb}: \
+                 motor.Mst must be < 4 motor.Mbd motor.sb / (1 + motor.sb)^2 = {mst_max:.4})",
                 a1.abs(),
                 2.0 * sb
             )));
@@ -282,13 +288,17 @@ mod tests {
         assert_eq!(e.names(), "motor.Mst, motor.Mbd, motor.sb");
         assert_eq!(
             e.to_string(),
-            "motor data inconsistent: |a1| = 0.93 >= 2 sb = 0.80, the torque-slip curve has a pole"
+            "motor data inconsistent: |a1| = 0.93 >= 2 sb = 0.80, the torque-slip curve has a pole \
+             (motor.Mst = 15.82, motor.Mbd = 19.11, motor.sb = 0.4: \
+             motor.Mst must be < 4 motor.Mbd motor.sb / (1 + motor.sb)^2 = 15.6000)"
         );
         // a1 = (9 * 1.25 - 2 * 10 * 0.5) / (10 - 9) = 1.25
         let m = MotorData { mst: 9.0, mbd: 10.0, sb: 0.5, ..default_motor() };
         assert_eq!(
             SquirrelCage::from_data(&m).unwrap_err().to_string(),
-            "motor data inconsistent: |a1| = 1.25 >= 2 sb = 1.00, the torque-slip curve has a pole"
+            "motor data inconsistent: |a1| = 1.25 >= 2 sb = 1.00, the torque-slip curve has a pole \
+             (motor.Mst = 9, motor.Mbd = 10, motor.sb = 0.5: \
+             motor.Mst must be < 4 motor.Mbd motor.sb / (1 + motor.sb)^2 = 8.8889)"
         );
         assert!(SlipRing::from_data(&m).is_err());
     }
