@@ -766,3 +766,968 @@ fn explore_random_parameter_sets() {
     }
     eprintln!("{failures} of {n} cases failed");
 }
+
+// ===========================================================================
+// The FMI 2.0 C API. The rlib exports the very symbols the FMU's shared
+// library does (`#[no_mangle] extern "C"`), so these tests call them as an
+// importer would, with a C logger, raw pointers and NULLs.
+// ===========================================================================
+
+mod capi {
+    #![allow(non_snake_case, dead_code)]
+    pub use fmi_sys::fmi2::*;
+    use std::collections::HashMap;
+    use std::ffi::{c_char, CStr, CString};
+    use std::ptr;
+    use std::sync::{Mutex, OnceLock};
+
+    extern "C" {
+        pub fn fmi2GetTypesPlatform() -> *const c_char;
+        pub fn fmi2GetVersion() -> *const c_char;
+        pub fn fmi2SetDebugLogging(c: fmi2Component, on: fmi2Boolean, n: usize, categories: *const fmi2String) -> fmi2Status;
+        pub fn fmi2Instantiate(
+            name: fmi2String,
+            ty: fmi2Type,
+            guid: fmi2String,
+            resources: fmi2String,
+            functions: *const fmi2CallbackFunctions,
+            visible: fmi2Boolean,
+            logging_on: fmi2Boolean,
+        ) -> fmi2Component;
+        pub fn fmi2FreeInstance(c: fmi2Component);
+        pub fn fmi2SetupExperiment(c: fmi2Component, tol_defined: fmi2Boolean, tol: fmi2Real, start: fmi2Real, stop_defined: fmi2Boolean, stop: fmi2Real) -> fmi2Status;
+        pub fn fmi2EnterInitializationMode(c: fmi2Component) -> fmi2Status;
+        pub fn fmi2ExitInitializationMode(c: fmi2Component) -> fmi2Status;
+        pub fn fmi2Terminate(c: fmi2Component) -> fmi2Status;
+        pub fn fmi2Reset(c: fmi2Component) -> fmi2Status;
+        pub fn fmi2GetReal(c: fmi2Component, vr: *const fmi2ValueReference, n: usize, v: *mut fmi2Real) -> fmi2Status;
+        pub fn fmi2GetInteger(c: fmi2Component, vr: *const fmi2ValueReference, n: usize, v: *mut fmi2Integer) -> fmi2Status;
+        pub fn fmi2GetBoolean(c: fmi2Component, vr: *const fmi2ValueReference, n: usize, v: *mut fmi2Boolean) -> fmi2Status;
+        pub fn fmi2GetString(c: fmi2Component, vr: *const fmi2ValueReference, n: usize, v: *mut fmi2String) -> fmi2Status;
+        pub fn fmi2SetReal(c: fmi2Component, vr: *const fmi2ValueReference, n: usize, v: *const fmi2Real) -> fmi2Status;
+        pub fn fmi2SetInteger(c: fmi2Component, vr: *const fmi2ValueReference, n: usize, v: *const fmi2Integer) -> fmi2Status;
+        pub fn fmi2SetBoolean(c: fmi2Component, vr: *const fmi2ValueReference, n: usize, v: *const fmi2Boolean) -> fmi2Status;
+        pub fn fmi2SetString(c: fmi2Component, vr: *const fmi2ValueReference, n: usize, v: *const fmi2String) -> fmi2Status;
+        pub fn fmi2GetFMUstate(c: fmi2Component, s: *mut fmi2FMUstate) -> fmi2Status;
+        pub fn fmi2SetFMUstate(c: fmi2Component, s: fmi2FMUstate) -> fmi2Status;
+        pub fn fmi2FreeFMUstate(c: fmi2Component, s: *mut fmi2FMUstate) -> fmi2Status;
+        pub fn fmi2SerializedFMUstateSize(c: fmi2Component, s: fmi2FMUstate, size: *mut usize) -> fmi2Status;
+        pub fn fmi2SerializeFMUstate(c: fmi2Component, s: fmi2FMUstate, bytes: *mut fmi2Byte, size: usize) -> fmi2Status;
+        pub fn fmi2DeSerializeFMUstate(c: fmi2Component, bytes: *const fmi2Byte, size: usize, s: *mut fmi2FMUstate) -> fmi2Status;
+        pub fn fmi2GetDirectionalDerivative(
+            c: fmi2Component,
+            unknown: *const fmi2ValueReference,
+            n_unknown: usize,
+            known: *const fmi2ValueReference,
+            n_known: usize,
+            dv_known: *const fmi2Real,
+            dv_unknown: *mut fmi2Real,
+        ) -> fmi2Status;
+        pub fn fmi2SetRealInputDerivatives(c: fmi2Component, vr: *const fmi2ValueReference, n: usize, order: *const fmi2Integer, v: *const fmi2Real) -> fmi2Status;
+        pub fn fmi2GetRealOutputDerivatives(c: fmi2Component, vr: *const fmi2ValueReference, n: usize, order: *const fmi2Integer, v: *mut fmi2Real) -> fmi2Status;
+        pub fn fmi2DoStep(c: fmi2Component, ccp: fmi2Real, h: fmi2Real, no_set_prior: fmi2Boolean) -> fmi2Status;
+        pub fn fmi2CancelStep(c: fmi2Component) -> fmi2Status;
+        pub fn fmi2GetStatus(c: fmi2Component, kind: fmi2StatusKind, v: *mut fmi2Status) -> fmi2Status;
+        pub fn fmi2GetRealStatus(c: fmi2Component, kind: fmi2StatusKind, v: *mut fmi2Real) -> fmi2Status;
+        pub fn fmi2GetIntegerStatus(c: fmi2Component, kind: fmi2StatusKind, v: *mut fmi2Integer) -> fmi2Status;
+        pub fn fmi2GetBooleanStatus(c: fmi2Component, kind: fmi2StatusKind, v: *mut fmi2Boolean) -> fmi2Status;
+        pub fn fmi2GetStringStatus(c: fmi2Component, kind: fmi2StatusKind, v: *mut fmi2String) -> fmi2Status;
+    }
+
+    // These declarations against the function types of the FMI headers: a
+    // mismatch is a compile error here, not a wrong call.
+    const _: fmi2InstantiateTYPE = Some(fmi2Instantiate);
+    const _: fmi2DoStepTYPE = Some(fmi2DoStep);
+    const _: fmi2GetRealTYPE = Some(fmi2GetReal);
+    const _: fmi2SetRealTYPE = Some(fmi2SetReal);
+    const _: fmi2GetIntegerTYPE = Some(fmi2GetInteger);
+    const _: fmi2SetIntegerTYPE = Some(fmi2SetInteger);
+    const _: fmi2GetBooleanTYPE = Some(fmi2GetBoolean);
+    const _: fmi2SetBooleanTYPE = Some(fmi2SetBoolean);
+    const _: fmi2GetStringTYPE = Some(fmi2GetString);
+    const _: fmi2SetStringTYPE = Some(fmi2SetString);
+    const _: fmi2SetDebugLoggingTYPE = Some(fmi2SetDebugLogging);
+    const _: fmi2SetupExperimentTYPE = Some(fmi2SetupExperiment);
+    const _: fmi2GetFMUstateTYPE = Some(fmi2GetFMUstate);
+    const _: fmi2SetFMUstateTYPE = Some(fmi2SetFMUstate);
+    const _: fmi2FreeFMUstateTYPE = Some(fmi2FreeFMUstate);
+    const _: fmi2SerializedFMUstateSizeTYPE = Some(fmi2SerializedFMUstateSize);
+    const _: fmi2SerializeFMUstateTYPE = Some(fmi2SerializeFMUstate);
+    const _: fmi2DeSerializeFMUstateTYPE = Some(fmi2DeSerializeFMUstate);
+    const _: fmi2GetDirectionalDerivativeTYPE = Some(fmi2GetDirectionalDerivative);
+    const _: fmi2SetRealInputDerivativesTYPE = Some(fmi2SetRealInputDerivatives);
+    const _: fmi2GetRealOutputDerivativesTYPE = Some(fmi2GetRealOutputDerivatives);
+    const _: fmi2GetStatusTYPE = Some(fmi2GetStatus);
+    const _: fmi2GetRealStatusTYPE = Some(fmi2GetRealStatus);
+    const _: fmi2GetIntegerStatusTYPE = Some(fmi2GetIntegerStatus);
+    const _: fmi2GetBooleanStatusTYPE = Some(fmi2GetBooleanStatus);
+    const _: fmi2GetStringStatusTYPE = Some(fmi2GetStringStatus);
+    const _: fmi2CancelStepTYPE = Some(fmi2CancelStep);
+    const _: fmi2TerminateTYPE = Some(fmi2Terminate);
+    const _: fmi2ResetTYPE = Some(fmi2Reset);
+    const _: fmi2FreeInstanceTYPE = Some(fmi2FreeInstance);
+    const _: fmi2EnterInitializationModeTYPE = Some(fmi2EnterInitializationMode);
+    const _: fmi2ExitInitializationModeTYPE = Some(fmi2ExitInitializationMode);
+
+    pub const OK: fmi2Status = fmi2Status_fmi2OK;
+    pub const WARNING: fmi2Status = fmi2Status_fmi2Warning;
+    pub const DISCARD: fmi2Status = fmi2Status_fmi2Discard;
+    pub const ERROR: fmi2Status = fmi2Status_fmi2Error;
+    pub const FATAL: fmi2Status = fmi2Status_fmi2Fatal;
+    pub const PENDING: fmi2Status = fmi2Status_fmi2Pending;
+
+    /// A status an FMI 2.0 function may return.
+    pub fn valid_status(s: fmi2Status) -> bool {
+        [OK, WARNING, DISCARD, ERROR, FATAL, PENDING].contains(&s)
+    }
+
+    // -- The model description -------------------------------------------
+
+    #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+    pub enum Kind {
+        Real,
+        Integer,
+        Boolean,
+    }
+
+    #[derive(Clone, Debug)]
+    pub struct Variable {
+        pub name: String,
+        pub vr: u32,
+        pub kind: Kind,
+        pub causality: String,
+    }
+
+    pub struct Description {
+        pub guid: CString,
+        pub variables: Vec<Variable>,
+        by_name: HashMap<String, usize>,
+    }
+
+    fn attr<'a>(text: &'a str, name: &str) -> Option<&'a str> {
+        let key = format!(" {name}=\"");
+        let i = text.find(&key)? + key.len();
+        Some(&text[i..i + text[i..].find('"')?])
+    }
+
+    /// modelDescription.xml, read once (the same file build.rs generates the
+    /// variable table from).
+    pub fn description() -> &'static Description {
+        static D: OnceLock<Description> = OnceLock::new();
+        D.get_or_init(|| {
+            let xml = include_str!("../modelDescription/modelDescription.xml");
+            let root = &xml[xml.find("<fmiModelDescription").expect("root element")..];
+            let guid = CString::new(attr(root, "guid").expect("guid")).unwrap();
+            let mut variables = Vec::new();
+            for chunk in xml.split("<ScalarVariable").skip(1) {
+                let end = chunk.find("</ScalarVariable>").or_else(|| chunk.find("/>")).unwrap_or(chunk.len());
+                let body = &chunk[..end];
+                let kind = if body.contains("<Real") {
+                    Kind::Real
+                } else if body.contains("<Integer") || body.contains("<Enumeration") {
+                    Kind::Integer
+                } else if body.contains("<Boolean") {
+                    Kind::Boolean
+                } else {
+                    panic!("unknown type in {body}")
+                };
+                variables.push(Variable {
+                    name: attr(chunk, "name").expect("name").to_string(),
+                    vr: attr(chunk, "valueReference").expect("valueReference").parse().unwrap(),
+                    kind,
+                    causality: attr(chunk, "causality").unwrap_or("local").to_string(),
+                });
+            }
+            let by_name = variables.iter().enumerate().map(|(i, v)| (v.name.clone(), i)).collect();
+            Description { guid, variables, by_name }
+        })
+    }
+
+    pub fn var(name: &str) -> &'static Variable {
+        let d = description();
+        &d.variables[*d.by_name.get(name).unwrap_or_else(|| panic!("no variable {name} in the model description"))]
+    }
+
+    pub fn vr(name: &str) -> u32 {
+        var(name).vr
+    }
+
+    /// The Real outputs, in model-description order.
+    pub fn real_outputs() -> Vec<u32> {
+        description().variables.iter().filter(|v| v.causality == "output" && v.kind == Kind::Real).map(|v| v.vr).collect()
+    }
+
+    /// A value reference the model does not have.
+    pub const UNKNOWN_VR: u32 = 999_999;
+
+    // -- The logger ----------------------------------------------------------
+
+    /// One logger call: status, category, message.
+    #[derive(Clone, Debug, PartialEq)]
+    pub struct Message {
+        pub status: fmi2Status,
+        pub category: String,
+        pub text: String,
+    }
+
+    #[derive(Default, Debug)]
+    pub struct Log {
+        pub messages: Mutex<Vec<Message>>,
+    }
+
+    fn text(p: *const c_char) -> String {
+        if p.is_null() {
+            "<NULL>".into()
+        } else {
+            // SAFETY: the FMU passes NUL-terminated strings.
+            unsafe { CStr::from_ptr(p) }.to_string_lossy().into_owned()
+        }
+    }
+
+    /// The logger with its fixed arguments and the one string the FMU's fixed
+    /// "%s" format consumes. Registered as the variadic fmi2CallbackLogger:
+    /// on x86-64 System V and AArch64 Linux a variadic call passes these six
+    /// pointer-sized arguments in the same registers as this non-variadic
+    /// function reads them from.
+    unsafe extern "C" fn log_fixed(
+        env: fmi2ComponentEnvironment,
+        _instance: fmi2String,
+        status: fmi2Status,
+        category: fmi2String,
+        format: fmi2String,
+        arg: fmi2String,
+    ) {
+        // SAFETY: env is the Log this harness registered with the instance.
+        let log = unsafe { &*(env as *const Log) };
+        let fmt = text(format);
+        // Anything but "%s" would be a format string with unknown arguments: record it as is.
+        let message = if fmt == "%s" { text(arg) } else { format!("<format {fmt:?}>") };
+        log.messages.lock().unwrap().push(Message { status, category: text(category), text: message });
+    }
+
+    #[cfg(not(all(target_os = "linux", any(target_arch = "x86_64", target_arch = "aarch64"))))]
+    compile_error!("the C logger of this harness relies on the Linux x86-64/AArch64 calling convention");
+
+    pub fn logger() -> fmi2CallbackLogger {
+        type Fixed = unsafe extern "C" fn(fmi2ComponentEnvironment, fmi2String, fmi2Status, fmi2String, fmi2String, fmi2String);
+        type Variadic = unsafe extern "C" fn(fmi2ComponentEnvironment, fmi2String, fmi2Status, fmi2String, fmi2String, ...);
+        // SAFETY: see log_fixed.
+        Some(unsafe { std::mem::transmute::<Fixed, Variadic>(log_fixed as Fixed) })
+    }
+
+    // -- One instance ----------------------------------------------------------
+
+    /// An instance with its own logger; freed on drop.
+    pub struct Fmu {
+        pub c: fmi2Component,
+        pub log: Box<Log>,
+        _callbacks: Box<fmi2CallbackFunctions>,
+    }
+
+    pub fn callbacks(log: &Log) -> Box<fmi2CallbackFunctions> {
+        Box::new(fmi2CallbackFunctions {
+            logger: logger(),
+            allocateMemory: None,
+            freeMemory: None,
+            stepFinished: None,
+            componentEnvironment: (log as *const Log).cast_mut().cast(),
+        })
+    }
+
+    impl Fmu {
+        pub fn new() -> Fmu {
+            Fmu::try_new(c"reliability", fmi2Type_fmi2CoSimulation, &description().guid).expect("fmi2Instantiate")
+        }
+
+        /// fmi2Instantiate with these arguments; Err(log) if it returned NULL.
+        pub fn try_new(name: &CStr, ty: fmi2Type, guid: &CStr) -> Result<Fmu, Box<Log>> {
+            let log = Box::<Log>::default();
+            let callbacks = callbacks(&log);
+            // SAFETY: valid strings and callbacks that outlive the instance.
+            let c = unsafe { fmi2Instantiate(name.as_ptr(), ty, guid.as_ptr(), ptr::null(), &*callbacks, 0, 0) };
+            if c.is_null() {
+                Err(log)
+            } else {
+                Ok(Fmu { c, log, _callbacks: callbacks })
+            }
+        }
+
+        pub fn messages(&self) -> Vec<Message> {
+            self.log.messages.lock().unwrap().clone()
+        }
+
+        pub fn take_messages(&self) -> Vec<Message> {
+            std::mem::take(&mut *self.log.messages.lock().unwrap())
+        }
+
+        pub fn set_real(&self, name: &str, x: f64) -> fmi2Status {
+            // SAFETY: one value reference, one value.
+            unsafe { fmi2SetReal(self.c, &vr(name), 1, &x) }
+        }
+
+        pub fn set_integer(&self, name: &str, x: i32) -> fmi2Status {
+            // SAFETY: one value reference, one value.
+            unsafe { fmi2SetInteger(self.c, &vr(name), 1, &x) }
+        }
+
+        pub fn set_boolean(&self, name: &str, x: bool) -> fmi2Status {
+            // SAFETY: one value reference, one value.
+            unsafe { fmi2SetBoolean(self.c, &vr(name), 1, &fmi2Boolean::from(x)) }
+        }
+
+        pub fn real(&self, name: &str) -> f64 {
+            let mut x = f64::NAN;
+            // SAFETY: one value reference, one slot.
+            assert_eq!(unsafe { fmi2GetReal(self.c, &vr(name), 1, &mut x) }, OK, "fmi2GetReal {name}");
+            x
+        }
+
+        pub fn integer(&self, name: &str) -> i32 {
+            let mut x = i32::MIN;
+            // SAFETY: one value reference, one slot.
+            assert_eq!(unsafe { fmi2GetInteger(self.c, &vr(name), 1, &mut x) }, OK, "fmi2GetInteger {name}");
+            x
+        }
+
+        /// Every Real output, bit patterns.
+        pub fn outputs(&self) -> Vec<u64> {
+            let vrs = real_outputs();
+            let mut v = vec![0.0; vrs.len()];
+            // SAFETY: arrays of the length passed.
+            assert_eq!(unsafe { fmi2GetReal(self.c, vrs.as_ptr(), vrs.len(), v.as_mut_ptr()) }, OK);
+            v.iter().map(|x| x.to_bits()).collect()
+        }
+
+        pub fn setup(&self, tol: Option<f64>) -> fmi2Status {
+            // SAFETY: a live instance.
+            unsafe { fmi2SetupExperiment(self.c, fmi2Boolean::from(tol.is_some()), tol.unwrap_or(0.0), 0.0, 0, 0.0) }
+        }
+
+        pub fn enter(&self) -> fmi2Status {
+            // SAFETY: a live instance.
+            unsafe { fmi2EnterInitializationMode(self.c) }
+        }
+
+        pub fn exit(&self) -> fmi2Status {
+            // SAFETY: a live instance.
+            unsafe { fmi2ExitInitializationMode(self.c) }
+        }
+
+        /// Set-up, enter and exit initialization; panics unless all are OK.
+        pub fn init(&self, tol: Option<f64>) {
+            assert_eq!(self.setup(tol), OK, "{:?}", self.messages());
+            assert_eq!(self.enter(), OK, "{:?}", self.messages());
+            assert_eq!(self.exit(), OK, "{:?}", self.messages());
+        }
+
+        pub fn step(&self, t: f64, h: f64) -> fmi2Status {
+            // SAFETY: a live instance.
+            unsafe { fmi2DoStep(self.c, t, h, 0) }
+        }
+
+        pub fn last_time(&self) -> f64 {
+            let mut t = f64::NAN;
+            // SAFETY: one slot.
+            let s = unsafe { fmi2GetRealStatus(self.c, fmi2StatusKind_fmi2LastSuccessfulTime, &mut t) };
+            assert_eq!(s, OK);
+            t
+        }
+
+        /// fmi2GetFMUstate, then the serialized bytes of that state.
+        pub fn state_bytes(&self) -> Vec<u8> {
+            let mut s: fmi2FMUstate = ptr::null_mut();
+            // SAFETY: a live instance and a slot for the state; the state is freed below.
+            unsafe {
+                assert_eq!(fmi2GetFMUstate(self.c, &mut s), OK);
+                let mut size = 0usize;
+                assert_eq!(fmi2SerializedFMUstateSize(self.c, s, &mut size), OK);
+                let mut bytes = vec![0u8; size];
+                assert_eq!(fmi2SerializeFMUstate(self.c, s, bytes.as_mut_ptr().cast(), size), OK);
+                assert_eq!(fmi2FreeFMUstate(self.c, &mut s), OK);
+                bytes
+            }
+        }
+
+        /// fmi2DeSerializeFMUstate of `bytes` (of length `size`), then
+        /// fmi2SetFMUstate and fmi2FreeFMUstate when it was accepted.
+        pub fn restore_bytes(&self, bytes: *const u8, size: usize) -> fmi2Status {
+            let mut s: fmi2FMUstate = ptr::null_mut();
+            // SAFETY: `bytes` holds `size` bytes (callers keep to that unless
+            // they test a refusal that reads nothing).
+            unsafe {
+                let status = fmi2DeSerializeFMUstate(self.c, bytes.cast(), size, &mut s);
+                if status != OK {
+                    assert!(s.is_null(), "a refused state must not be handed out");
+                    return status;
+                }
+                assert!(!s.is_null());
+                let set = fmi2SetFMUstate(self.c, s);
+                assert_eq!(fmi2FreeFMUstate(self.c, &mut s), OK);
+                set
+            }
+        }
+    }
+
+    impl Drop for Fmu {
+        fn drop(&mut self) {
+            // SAFETY: the instance is live and freed once; the log outlives it.
+            unsafe { fmi2FreeInstance(self.c) }
+        }
+    }
+
+    /// The error messages (status Error or Fatal) of a log.
+    pub fn errors(m: &[Message]) -> Vec<&Message> {
+        m.iter().filter(|m| m.status == ERROR || m.status == FATAL).collect()
+    }
+
+    /// FNV-1a 64 (the FMU state's checksum), to make tampered states that
+    /// get past the checksum and test what lies behind it.
+    pub fn fnv1a(bytes: &[u8]) -> u64 {
+        let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+        for &b in bytes {
+            h ^= u64::from(b);
+            h = h.wrapping_mul(0x0100_0000_01b3);
+        }
+        h
+    }
+
+    /// Re-seals a tampered FMU state: its length field and checksum.
+    pub fn reseal(mut body: Vec<u8>) -> Vec<u8> {
+        let total = (body.len() + 8) as u64;
+        body[12..20].copy_from_slice(&total.to_le_bytes());
+        let sum = fnv1a(&body);
+        body.extend_from_slice(&sum.to_le_bytes());
+        body
+    }
+}
+
+use capi::{Fmu, ERROR, OK};
+
+#[test]
+fn c_api_harness_runs_a_default_case() {
+    let f = Fmu::new();
+    f.init(Some(1e-8));
+    let mut t = 0.0;
+    for _ in 0..10 {
+        assert_eq!(f.step(t, 0.1), OK);
+        t += 0.1;
+    }
+    assert!(f.real("springTorque").is_finite());
+    assert_eq!(f.last_time(), t);
+    assert!(capi::errors(&f.messages()).is_empty());
+}
+
+// ---------------------------------------------------------------------------
+// 1. Parameter domains through the FMU: fmi2Error and one log line
+// ---------------------------------------------------------------------------
+
+#[derive(Clone, Copy, Debug)]
+enum Value {
+    R(f64),
+    I(i32),
+}
+
+impl Value {
+    fn set(self, f: &Fmu, name: &str) -> fmi2_status::S {
+        match self {
+            Value::R(x) => f.set_real(name, x),
+            Value::I(i) => f.set_integer(name, i),
+        }
+    }
+    /// As the FMU's message prints it.
+    fn text(self) -> String {
+        match self {
+            Value::R(x) => format!("{x}"),
+            Value::I(i) => format!("{i}"),
+        }
+    }
+}
+
+mod fmi2_status {
+    pub type S = fmi_sys::fmi2::fmi2Status;
+}
+
+/// Where an out-of-domain value is refused.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum RefusedAt {
+    /// fmi2SetReal/fmi2SetInteger: the value alone is invalid (not finite, not an item).
+    Set,
+    /// fmi2ExitInitializationMode: the parameter set is checked as a whole.
+    Exit,
+}
+
+/// One case: extra settings that make the rest consistent, the variable
+/// and its value, and where it must be refused (None: accepted).
+struct DomainCase {
+    extra: Vec<(&'static str, Value)>,
+    name: &'static str,
+    value: Value,
+    refused: Option<RefusedAt>,
+}
+
+fn domain_cases() -> Vec<DomainCase> {
+    use RefusedAt::*;
+    use Value::*;
+    let mut v = Vec::new();
+    let mut case = |extra: Vec<(&'static str, Value)>, name, value, refused| v.push(DomainCase { extra, name, value, refused });
+    for name in ["J1", "J2", "k", "wn", "brake.c1", "brake.c2", "motor.b0"] {
+        case(vec![], name, R(0.0), Some(Exit));
+        case(vec![], name, R(-1.0), Some(Exit));
+        case(vec![], name, R(1e-9), None);
+    }
+    for name in ["c", "brake.Mmax", "brake.Mhold"] {
+        case(vec![], name, R(-1e-300), Some(Exit));
+        case(vec![], name, R(0.0), None);
+    }
+    case(vec![], "motor.b1", R(1e-300), Some(Exit));
+    case(vec![], "motor.b1", R(0.0), None);
+    case(vec![], "motor.sn", R(-1e-300), Some(Exit));
+    case(vec![], "motor.sn", R(1.0), Some(Exit));
+    case(vec![], "motor.sn", R(0.0), None);
+    case(vec![], "motor.sn", R(0.999), None);
+    case(vec![], "motor.sb", R(0.0), Some(Exit));
+    case(vec![], "motor.sb", R(1.0), Some(Exit));
+    let (sb_lo, sb_hi) = (1e-9, next_down(1.0));
+    case(vec![("motor.Mst", R(0.5 * mst_pole(sb_lo, 19.11)))], "motor.sb", R(sb_lo), None);
+    case(vec![("motor.Mst", R(0.5 * mst_pole(sb_hi, 19.11)))], "motor.sb", R(sb_hi), None);
+    case(vec![], "motor.Mst", R(0.0), Some(Exit));
+    case(vec![], "motor.Mst", R(19.11), Some(Exit)); // = Mbd
+    case(vec![], "motor.Mst", R(mst_pole(0.4, 19.11) * (1.0 + 1e-9)), Some(Exit)); // |a1| = 2 sb
+    case(vec![], "motor.Mst", R(mst_pole(0.4, 19.11) * (1.0 - 1e-9)), None);
+    case(vec![], "motor.Mst", R(1e-9), None);
+    case(vec![], "motor.Mbd", R(0.0), Some(Exit));
+    for name in ["J1", "k", "c", "M1", "M2", "w0", "wn", "motor.sb", "brake.Mmax", "brake.c2"] {
+        for x in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+            case(vec![], name, R(x), Some(Set));
+        }
+    }
+    for name in ["M1", "M2", "w0"] {
+        case(vec![], name, R(-1e6), None);
+    }
+    for (name, n) in [("loadCase", 3), ("direction", 2), ("drive", 4), ("brake.law", 2)] {
+        case(vec![], name, I(0), Some(Set));
+        case(vec![], name, I(n + 1), Some(Set));
+        case(vec![], name, I(i32::MIN), Some(Set));
+        for i in 1..=n {
+            case(vec![], name, I(i), None);
+        }
+    }
+    v
+}
+
+#[test]
+fn fmu_refuses_every_out_of_domain_parameter_with_one_clear_log_line() {
+    for c in domain_cases() {
+        let what = format!("{} = {} (with {:?})", c.name, c.value.text(), c.extra);
+        let f = Fmu::new();
+        for (n, x) in &c.extra {
+            assert_eq!(x.set(&f, n), OK, "{what}: {n}");
+        }
+        assert_eq!(f.setup(None), OK);
+        assert_eq!(f.enter(), OK);
+        let set = c.value.set(&f, c.name);
+        let exit = if set == OK { f.exit() } else { OK };
+        let errors: Vec<_> = capi::errors(&f.messages()).into_iter().cloned().collect();
+        match c.refused {
+            None => {
+                assert_eq!((set, exit), (OK, OK), "{what}: refused inside the domain: {errors:?}");
+                assert!(errors.is_empty(), "{what}: {errors:?}");
+                assert_eq!(f.step(0.0, 0.01), OK, "{what}: a valid set runs");
+            }
+            Some(at) => {
+                let status = if at == RefusedAt::Set { set } else { exit };
+                assert_eq!(status, ERROR, "{what}: refused at {at:?}");
+                if at == RefusedAt::Exit {
+                    assert_eq!(set, OK, "{what}: alone the value is fine, the set is checked at exit");
+                }
+                assert_eq!(errors.len(), 1, "{what}: exactly one error line: {errors:?}");
+                let line = &errors[0].text;
+                assert!(line.contains(c.name), "{what}: the line names the variable: {line}");
+                assert!(line.contains(&c.value.text()), "{what}: the line gives the value: {line}");
+                let rule = ["must be", "need", "not an item", "refused: parameters and inputs must be finite"];
+                assert!(rule.iter().any(|r| line.contains(r)), "{what}: the line states the rule: {line}");
+                assert_eq!(errors[0].category, "logStatusError");
+            }
+        }
+        drop(f); // freed cleanly in whatever state the refusal left
+    }
+}
+
+/// After a refusal at fmi2ExitInitializationMode the instance is in Error:
+/// fmi2Reset brings it back to a fresh start, and fmi2FreeInstance works.
+#[test]
+fn fmu_recovers_from_refused_parameters_by_reset() {
+    let f = Fmu::new();
+    assert_eq!(f.set_real("k", -1.0), OK);
+    assert_eq!(f.setup(None), OK);
+    assert_eq!(f.enter(), OK);
+    assert_eq!(f.exit(), ERROR);
+    assert_eq!(f.step(0.0, 0.1), ERROR, "no step in Error");
+    // SAFETY: a live instance.
+    assert_eq!(unsafe { capi::fmi2Reset(f.c) }, OK);
+    assert_eq!(f.setup(None), OK);
+    assert_eq!(f.enter(), OK);
+    assert_eq!(f.real("k"), 2.5, "reset restores the start values");
+    assert_eq!(f.exit(), OK);
+    assert_eq!(f.step(0.0, 0.1), OK);
+}
+
+// ---------------------------------------------------------------------------
+// 2. A NaN or infinite input is refused and changes nothing
+// ---------------------------------------------------------------------------
+
+/// A run of the external drive with a load step, from 0 to 2 s in 0.1 s
+/// steps; `poke` is called at 1 s.
+fn input_run(poke: impl Fn(&Fmu)) -> Vec<Vec<u64>> {
+    let f = Fmu::new();
+    assert_eq!(f.set_integer("drive", 4), OK);
+    assert_eq!(f.set_real("driveTorque", 12.0), OK);
+    f.init(Some(1e-8));
+    let mut t = 0.0;
+    let mut trace = Vec::new();
+    for n in 1..=20 {
+        if n == 11 {
+            poke(&f);
+        }
+        if n == 15 {
+            assert_eq!(f.set_real("loadTorque", 2.0), OK);
+        }
+        assert_eq!(f.step(t, 0.1), OK);
+        t += 0.1;
+        trace.push(f.outputs());
+    }
+    trace
+}
+
+#[test]
+fn non_finite_inputs_are_refused_and_the_run_goes_on_as_if_nothing_happened() {
+    let reference = input_run(|_| {});
+    for name in ["driveTorque", "loadTorque"] {
+        for x in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY, -f64::NAN] {
+            let trace = input_run(|f| {
+                let before = (f.outputs(), f.real(name));
+                f.take_messages();
+                assert_eq!(f.set_real(name, x), ERROR, "{name} = {x}");
+                let m = f.take_messages();
+                assert_eq!(capi::errors(&m).len(), 1, "{m:?}");
+                assert!(m[0].text.contains(name) && m[0].text.contains(&format!("{x}")), "{m:?}");
+                assert_eq!((f.outputs(), f.real(name)), before, "{name} = {x}: nothing changed");
+                // In a batch with a valid value first: all or nothing.
+                let vrs = [capi::vr("loadTorque"), capi::vr(name)];
+                let xs = [5.0, x];
+                // SAFETY: two value references, two values.
+                assert_eq!(unsafe { capi::fmi2SetReal(f.c, vrs.as_ptr(), 2, xs.as_ptr()) }, ERROR);
+                assert_eq!(f.outputs(), before.0, "the batch changed nothing");
+            });
+            assert_eq!(trace, reference, "{name} = {x}: the run continues bit for bit");
+        }
+    }
+}
+
+// ---------------------------------------------------------------------------
+// 3. API misuse: an error and a message, never a crash
+// ---------------------------------------------------------------------------
+
+/// The last message, which must be an error naming `function`.
+fn assert_error_logged(f: &Fmu, function: &str, what: &str) {
+    let m = f.take_messages();
+    let last = m.last().unwrap_or_else(|| panic!("{what}: no message"));
+    assert_eq!(last.status, ERROR, "{what}: {last:?}");
+    assert!(last.text.starts_with(function), "{what}: the message names {function}: {}", last.text);
+}
+
+#[test]
+fn calls_in_the_wrong_state_are_errors_with_a_message() {
+    use capi::*;
+    let f = Fmu::new();
+    // SAFETY: a live instance throughout; arrays of the lengths passed.
+    unsafe {
+        // Instantiated.
+        assert_eq!(fmi2DoStep(f.c, 0.0, 0.1, 0), ERROR);
+        assert_error_logged(&f, "fmi2DoStep", "doStep before initialization");
+        assert_eq!(fmi2ExitInitializationMode(f.c), ERROR);
+        assert_error_logged(&f, "fmi2ExitInitializationMode", "exit before enter");
+        assert_eq!(fmi2Terminate(f.c), ERROR);
+        assert_error_logged(&f, "fmi2Terminate", "terminate before initialization");
+        let mut x = 0.0;
+        assert_eq!(fmi2GetReal(f.c, &vr("J1"), 1, &mut x), ERROR);
+        assert_error_logged(&f, "fmi2GetReal", "get in Instantiated");
+        // InitializationMode.
+        assert_eq!(f.enter(), OK);
+        assert_eq!(f.enter(), ERROR);
+        assert_error_logged(&f, "fmi2EnterInitializationMode", "enter twice");
+        assert_eq!(f.setup(None), ERROR);
+        assert_error_logged(&f, "fmi2SetupExperiment", "setup in InitializationMode");
+        assert_eq!(fmi2DoStep(f.c, 0.0, 0.1, 0), ERROR);
+        assert_error_logged(&f, "fmi2DoStep", "doStep in InitializationMode");
+        // StepComplete.
+        assert_eq!(f.exit(), OK);
+        assert_eq!(f.exit(), ERROR);
+        assert_error_logged(&f, "fmi2ExitInitializationMode", "exit twice");
+        assert_eq!(f.set_real("J1", 1.0), ERROR);
+        assert_error_logged(&f, "fmi2SetReal", "fixed parameter after initialization");
+        assert_eq!(f.set_integer("loadCase", 2), ERROR);
+        assert_error_logged(&f, "fmi2SetInteger", "fixed enumeration after initialization");
+        assert_eq!(fmi2CancelStep(f.c), ERROR);
+        assert_error_logged(&f, "fmi2CancelStep", "cancel without a step");
+        assert_eq!(f.set_real("springTorque", 1.0), ERROR);
+        assert_error_logged(&f, "fmi2SetReal", "set an output");
+        assert_eq!(f.set_real("omega", 1.0), ERROR);
+        assert_error_logged(&f, "fmi2SetReal", "set a calculated parameter");
+        // Terminated.
+        assert_eq!(f.step(0.0, 0.1), OK);
+        assert_eq!(fmi2Terminate(f.c), OK);
+        assert_eq!(f.step(0.1, 0.1), ERROR);
+        assert_error_logged(&f, "fmi2DoStep", "doStep after terminate");
+        assert_eq!(f.set_real("loadTorque", 1.0), ERROR);
+        assert_error_logged(&f, "fmi2SetReal", "set after terminate");
+        assert!(f.real("springTorque").is_finite(), "outputs stay readable");
+    }
+}
+
+#[test]
+fn a_null_instance_is_an_error_for_every_function() {
+    use capi::*;
+    use std::ptr::null_mut as nul;
+    let c: fmi2Component = nul();
+    let (vr, mut x, mut i, mut s) = ([1u32], [0.0], [0], [std::ptr::null::<std::ffi::c_char>()]);
+    let mut st: fmi2FMUstate = nul();
+    let mut size = 0usize;
+    let mut status = OK;
+    let bytes = [0u8; 16];
+    // SAFETY: a NULL instance is allowed by the contract; the arrays are valid.
+    unsafe {
+        let all = [
+            fmi2SetDebugLogging(c, 1, 0, std::ptr::null()),
+            fmi2SetupExperiment(c, 0, 0.0, 0.0, 0, 0.0),
+            fmi2EnterInitializationMode(c),
+            fmi2ExitInitializationMode(c),
+            fmi2Terminate(c),
+            fmi2Reset(c),
+            fmi2GetReal(c, vr.as_ptr(), 1, x.as_mut_ptr()),
+            fmi2GetInteger(c, vr.as_ptr(), 1, i.as_mut_ptr()),
+            fmi2GetBoolean(c, vr.as_ptr(), 1, i.as_mut_ptr()),
+            fmi2GetString(c, vr.as_ptr(), 1, s.as_mut_ptr()),
+            fmi2SetReal(c, vr.as_ptr(), 1, x.as_ptr()),
+            fmi2SetInteger(c, vr.as_ptr(), 1, i.as_ptr()),
+            fmi2SetBoolean(c, vr.as_ptr(), 1, i.as_ptr()),
+            fmi2SetString(c, vr.as_ptr(), 1, s.as_ptr()),
+            fmi2GetFMUstate(c, &mut st),
+            fmi2SetFMUstate(c, st),
+            fmi2FreeFMUstate(c, &mut st),
+            fmi2SerializedFMUstateSize(c, st, &mut size),
+            fmi2SerializeFMUstate(c, st, bytes.as_ptr().cast_mut().cast(), 16),
+            fmi2DeSerializeFMUstate(c, bytes.as_ptr().cast(), 16, &mut st),
+            fmi2GetDirectionalDerivative(c, vr.as_ptr(), 1, vr.as_ptr(), 1, x.as_ptr(), x.as_mut_ptr()),
+            fmi2SetRealInputDerivatives(c, vr.as_ptr(), 1, i.as_ptr(), x.as_ptr()),
+            fmi2GetRealOutputDerivatives(c, vr.as_ptr(), 1, i.as_ptr(), x.as_mut_ptr()),
+            fmi2DoStep(c, 0.0, 0.1, 0),
+            fmi2CancelStep(c),
+            fmi2GetStatus(c, fmi2StatusKind_fmi2DoStepStatus, &mut status),
+            fmi2GetRealStatus(c, fmi2StatusKind_fmi2LastSuccessfulTime, x.as_mut_ptr()),
+            fmi2GetIntegerStatus(c, fmi2StatusKind_fmi2DoStepStatus, i.as_mut_ptr()),
+            fmi2GetBooleanStatus(c, fmi2StatusKind_fmi2Terminated, i.as_mut_ptr()),
+            fmi2GetStringStatus(c, fmi2StatusKind_fmi2PendingStatus, s.as_mut_ptr()),
+        ];
+        for (n, s) in all.iter().enumerate() {
+            assert_eq!(*s, ERROR, "function #{n} with c == NULL");
+        }
+        assert!(st.is_null(), "no state made for a NULL instance");
+        fmi2FreeInstance(c); // no-op
+        assert_eq!(CStr::from_ptr(fmi2GetVersion()), c"2.0");
+        assert_eq!(CStr::from_ptr(fmi2GetTypesPlatform()), c"default");
+    }
+}
+
+use std::ffi::CStr;
+
+#[test]
+fn null_arrays_with_a_length_are_errors_with_a_message() {
+    use capi::*;
+    use std::ptr::{null, null_mut};
+    let f = Fmu::new();
+    f.init(None);
+    let (vr, mut x, mut i, mut s) = ([vr("J1")], [0.0], [0], [null::<std::ffi::c_char>()]);
+    // SAFETY: a live instance; the non-NULL arrays hold one element.
+    unsafe {
+        let cases: [(&str, fmi2Status); 16] = [
+            ("fmi2GetReal", fmi2GetReal(f.c, null(), 1, x.as_mut_ptr())),
+            ("fmi2GetReal", fmi2GetReal(f.c, vr.as_ptr(), 1, null_mut())),
+            ("fmi2GetInteger", fmi2GetInteger(f.c, null(), 1, i.as_mut_ptr())),
+            ("fmi2GetInteger", fmi2GetInteger(f.c, vr.as_ptr(), 1, null_mut())),
+            ("fmi2GetBoolean", fmi2GetBoolean(f.c, null(), 1, i.as_mut_ptr())),
+            ("fmi2GetBoolean", fmi2GetBoolean(f.c, vr.as_ptr(), 1, null_mut())),
+            ("fmi2GetString", fmi2GetString(f.c, null(), 1, s.as_mut_ptr())),
+            ("fmi2GetString", fmi2GetString(f.c, vr.as_ptr(), 1, null_mut())),
+            ("fmi2SetReal", fmi2SetReal(f.c, null(), 1, x.as_ptr())),
+            ("fmi2SetReal", fmi2SetReal(f.c, vr.as_ptr(), 1, null())),
+            ("fmi2SetInteger", fmi2SetInteger(f.c, null(), 1, i.as_ptr())),
+            ("fmi2SetInteger", fmi2SetInteger(f.c, vr.as_ptr(), 1, null())),
+            ("fmi2SetBoolean", fmi2SetBoolean(f.c, null(), 1, i.as_ptr())),
+            ("fmi2SetBoolean", fmi2SetBoolean(f.c, vr.as_ptr(), 1, null())),
+            ("fmi2SetString", fmi2SetString(f.c, null(), 1, s.as_ptr())),
+            ("fmi2SetString", fmi2SetString(f.c, vr.as_ptr(), 1, null())),
+        ];
+        let m = f.take_messages();
+        let errors = capi::errors(&m);
+        assert_eq!(errors.len(), cases.len(), "one message per refused call: {m:?}");
+        for ((name, status), msg) in cases.iter().zip(errors) {
+            assert_eq!(*status, ERROR, "{name}");
+            assert!(msg.text.starts_with(name) && msg.text.contains("NULL"), "{name}: {}", msg.text);
+        }
+        // Absurd lengths are refused before anything is read.
+        assert_eq!(fmi2GetReal(f.c, vr.as_ptr(), usize::MAX, x.as_mut_ptr()), ERROR);
+        assert_eq!(fmi2SetReal(f.c, vr.as_ptr(), isize::MAX as usize / 4 + 1, x.as_ptr()), ERROR);
+        // NULL with length 0 asks for nothing.
+        assert_eq!(fmi2GetReal(f.c, null(), 0, null_mut()), OK);
+        assert_eq!(fmi2SetReal(f.c, null(), 0, null()), OK);
+        // Other NULL out-arguments.
+        assert_eq!(fmi2GetFMUstate(f.c, null_mut()), ERROR);
+        assert_eq!(fmi2GetRealStatus(f.c, fmi2StatusKind_fmi2LastSuccessfulTime, null_mut()), ERROR);
+        assert_eq!(fmi2GetBooleanStatus(f.c, fmi2StatusKind_fmi2Terminated, null_mut()), ERROR);
+        let mut st: fmi2FMUstate = null_mut();
+        assert_eq!(fmi2GetFMUstate(f.c, &mut st), OK);
+        assert_eq!(fmi2SerializedFMUstateSize(f.c, st, null_mut()), ERROR);
+        assert_eq!(fmi2SerializeFMUstate(f.c, st, null_mut(), 100_000), ERROR);
+        assert_eq!(fmi2DeSerializeFMUstate(f.c, null(), 0, null_mut()), ERROR);
+        assert_eq!(fmi2FreeFMUstate(f.c, &mut st), OK);
+        assert_eq!(fmi2SetDebugLogging(f.c, 1, 1, null()), ERROR);
+        let cats = [null::<std::ffi::c_char>()];
+        assert_eq!(fmi2SetDebugLogging(f.c, 1, 1, cats.as_ptr()), ERROR, "a NULL category");
+        let m = f.take_messages();
+        assert_eq!(capi::errors(&m).len(), 10, "each refusal logged: {m:?}");
+    }
+    assert_eq!(f.step(0.0, 0.1), OK, "still usable");
+}
+
+#[test]
+fn instantiate_refuses_bad_arguments_and_says_why_when_it_can() {
+    use capi::*;
+    use std::ptr::null;
+    let guid = &description().guid;
+    // SAFETY: valid strings and callbacks, or NULL where the test says.
+    unsafe {
+        // NULL callbacks, or callbacks without a logger: NULL, nothing to say it with.
+        assert!(fmi2Instantiate(c"a".as_ptr(), fmi2Type_fmi2CoSimulation, guid.as_ptr(), null(), null(), 0, 0).is_null());
+        let no_logger = fmi2CallbackFunctions { logger: None, allocateMemory: None, freeMemory: None, stepFinished: None, componentEnvironment: std::ptr::null_mut() };
+        assert!(fmi2Instantiate(c"a".as_ptr(), fmi2Type_fmi2CoSimulation, guid.as_ptr(), null(), &no_logger, 0, 0).is_null());
+    }
+    let refused = |name: &CStr, ty: fmi2Type, guid: &CStr, expect: &str| {
+        let log = Fmu::try_new(name, ty, guid).map(|_| ()).expect_err(expect);
+        let m = log.messages.lock().unwrap().clone();
+        assert_eq!(m.len(), 1, "{expect}: {m:?}");
+        assert_eq!(m[0].status, ERROR);
+        assert!(m[0].text.starts_with("fmi2Instantiate") && m[0].text.contains(expect), "{}", m[0].text);
+    };
+    refused(c"a", fmi2Type_fmi2CoSimulation, c"{00000000-0000-0000-0000-000000000000}", "{00000000-0000-0000-0000-000000000000}");
+    refused(c"a", fmi2Type_fmi2CoSimulation, c"", "does not match");
+    refused(c"a", fmi2Type_fmi2ModelExchange, guid, "Co-Simulation only");
+    refused(c"a", 7, guid, "fmuType 7");
+    refused(c"", fmi2Type_fmi2CoSimulation, guid, "instanceName");
+    refused(c"  ", fmi2Type_fmi2CoSimulation, guid, "instanceName");
+    // NULL name and NULL GUID.
+    let log = Box::<capi::Log>::default();
+    let cb = callbacks(&log);
+    // SAFETY: valid callbacks; NULL strings are what is tested.
+    unsafe {
+        assert!(fmi2Instantiate(null(), fmi2Type_fmi2CoSimulation, guid.as_ptr(), null(), &*cb, 0, 0).is_null());
+        assert!(fmi2Instantiate(c"a".as_ptr(), fmi2Type_fmi2CoSimulation, null(), null(), &*cb, 0, 0).is_null());
+    }
+    let m = log.messages.lock().unwrap().clone();
+    assert_eq!(m.len(), 2, "{m:?}");
+    assert!(m[0].text.contains("instanceName") && m[1].text.contains("fmuGUID"), "{m:?}");
+}
+
+#[test]
+fn unknown_and_wrongly_typed_value_references_are_errors_with_a_message() {
+    use capi::*;
+    let f = Fmu::new();
+    f.init(None);
+    let unknown = [UNKNOWN_VR];
+    let (mut x, mut i) = ([0.0], [0]);
+    // SAFETY: one value reference and one slot per call.
+    unsafe {
+        let calls = [
+            ("fmi2GetReal", fmi2GetReal(f.c, unknown.as_ptr(), 1, x.as_mut_ptr())),
+            ("fmi2GetInteger", fmi2GetInteger(f.c, unknown.as_ptr(), 1, i.as_mut_ptr())),
+            ("fmi2GetBoolean", fmi2GetBoolean(f.c, unknown.as_ptr(), 1, i.as_mut_ptr())),
+            ("fmi2SetReal", fmi2SetReal(f.c, unknown.as_ptr(), 1, x.as_ptr())),
+            ("fmi2SetInteger", fmi2SetInteger(f.c, unknown.as_ptr(), 1, i.as_ptr())),
+            ("fmi2SetBoolean", fmi2SetBoolean(f.c, unknown.as_ptr(), 1, i.as_ptr())),
+        ];
+        let m = f.take_messages();
+        assert_eq!(m.len(), calls.len(), "one message per call: {m:?}");
+        for ((name, s), m) in calls.iter().zip(&m) {
+            assert_eq!(*s, ERROR, "{name}");
+            assert!(m.text.starts_with(name) && m.text.contains(&UNKNOWN_VR.to_string()), "{name}: {m:?}");
+        }
+        // Every variable through every getter of the other types.
+        for v in &description().variables {
+            let r = [v.vr];
+            let got = [
+                (Kind::Real, fmi2GetReal(f.c, r.as_ptr(), 1, x.as_mut_ptr())),
+                (Kind::Integer, fmi2GetInteger(f.c, r.as_ptr(), 1, i.as_mut_ptr())),
+                (Kind::Boolean, fmi2GetBoolean(f.c, r.as_ptr(), 1, i.as_mut_ptr())),
+            ];
+            for (kind, s) in got {
+                assert_eq!(s == OK, kind == v.kind, "{} through the {kind:?} getter: {s}", v.name);
+            }
+            let m = f.take_messages();
+            assert_eq!(m.len(), 2, "{}: one message per wrong getter: {m:?}", v.name);
+            assert!(m.iter().all(|m| m.text.contains(&v.name)), "{m:?}");
+        }
+    }
+}
+
+#[test]
+fn bad_step_sizes_and_off_time_communication_points_are_errors_and_change_nothing() {
+    let f = Fmu::new();
+    f.init(None);
+    assert_eq!(f.step(0.0, 0.5), OK);
+    let before = f.outputs();
+    for (ccp, h, what) in [
+        (0.5, 0.0, "zero step"),
+        (0.5, -0.1, "negative step"),
+        (0.5, f64::NAN, "NaN step"),
+        (0.5, f64::INFINITY, "infinite step"),
+        (0.5, f64::MIN_POSITIVE * 0.0, "zero step again"),
+        (0.0, 0.1, "communication point behind the FMU's time"),
+        (0.6, 0.1, "communication point ahead of the FMU's time"),
+        (0.5 + 1e-9, 0.1, "communication point 1e-9 ahead"),
+        (f64::NAN, 0.1, "NaN communication point"),
+        (f64::INFINITY, 0.1, "infinite communication point"),
+    ] {
+        f.take_messages();
+        assert_eq!(f.step(ccp, h), ERROR, "{what}");
+        assert_error_logged(&f, "fmi2DoStep", what);
+        assert_eq!(f.outputs(), before, "{what}: nothing changed");
+        assert_eq!(f.last_time(), 0.5, "{what}");
+    }
+    assert_eq!(f.step(0.5, 0.5), OK, "still usable");
+}
+
+/// 1e6 s in one doStep: the FMU must answer within bounded time, either
+/// with the step done or refused with a message (it is refused: the step
+/// budget, 2e6 internal steps, ends it at t = 2.6e5 s with fmi2Discard).
+#[test]
+fn a_huge_step_completes_or_is_refused_clearly_within_bounded_time() {
+    for (tol, h) in [(None, 1e6), (Some(1e-10), 1e6), (None, f64::MAX)] {
+        let f = Fmu::new();
+        f.init(tol);
+        let start = Instant::now();
+        let s = f.step(0.0, h);
+        let took = start.elapsed();
+        let m = f.take_messages();
+        eprintln!("doStep(0, {h:e}) at tol {tol:?}: status {s} after {took:.2?}; {:?}", m.last().map(|m| &m.text));
+        assert!(took < Duration::from_secs(30), "{took:?}");
+        match s {
+            capi::OK => assert_eq!(f.last_time(), h),
+            capi::DISCARD | ERROR => {
+                assert!(m.last().is_some_and(|m| m.status == s && m.text.contains("fmi2DoStep")), "{m:?}");
+                let reached = f.last_time();
+                assert!(reached > 0.0 && reached < h, "fmi2LastSuccessfulTime = {reached}");
+            }
+            other => panic!("status {other}"),
+        }
+    }
+}
