@@ -1731,3 +1731,279 @@ fn a_huge_step_completes_or_is_refused_clearly_within_bounded_time() {
         }
     }
 }
+
+// ---------------------------------------------------------------------------
+// 4. Corrupt FMU states: fmi2Error, never undefined behaviour
+// ---------------------------------------------------------------------------
+
+/// An instance 1.234 s into the default run, and its serialized state.
+fn running_instance() -> (Fmu, Vec<u8>) {
+    let f = Fmu::new();
+    f.init(Some(1e-8));
+    assert_eq!(f.step(0.0, 1.234), OK);
+    let bytes = f.state_bytes();
+    (f, bytes)
+}
+
+fn xorshift(x: &mut u64) -> u64 {
+    *x ^= *x << 13;
+    *x ^= *x >> 7;
+    *x ^= *x << 17;
+    *x
+}
+
+#[test]
+fn serialized_state_round_trips_and_refuses_every_corruption() {
+    let (f, good) = running_instance();
+    let outputs = f.outputs();
+    assert_eq!(f.restore_bytes(good.as_ptr(), good.len()), OK);
+    assert_eq!(f.outputs(), outputs);
+    let refused = |bytes: &[u8], what: &str| {
+        f.take_messages();
+        let s = f.restore_bytes(bytes.as_ptr(), bytes.len());
+        assert_eq!(s, ERROR, "{what}");
+        let m = f.take_messages();
+        assert!(m.len() == 1 && m[0].status == ERROR && m[0].text.starts_with("fmi2DeSerializeFMUstate"), "{what}: {m:?}");
+        assert_eq!(f.outputs(), outputs, "{what}: the instance is untouched");
+    };
+    // Every truncation, and every single-byte change (the checksum sees it).
+    for n in 0..good.len() {
+        refused(&good[..n], &format!("truncated to {n} bytes"));
+    }
+    for i in 0..good.len() {
+        let mut b = good.clone();
+        b[i] ^= 0x5a;
+        refused(&b, &format!("byte {i} changed"));
+    }
+    let mut longer = good.clone();
+    longer.push(0);
+    refused(&longer, "one byte too many");
+    // Another format version, re-sealed so that only the version is wrong.
+    let body = good[..good.len() - 8].to_vec();
+    let mut v2 = body.clone();
+    v2[8..12].copy_from_slice(&2u32.to_le_bytes());
+    refused(&capi::reseal(v2), "format version 2");
+    let m = {
+        let mut v2 = body.clone();
+        v2[8..12].copy_from_slice(&2u32.to_le_bytes());
+        let b = capi::reseal(v2);
+        f.restore_bytes(b.as_ptr(), b.len());
+        f.take_messages()
+    };
+    assert!(m[0].text.contains("version 2"), "{m:?}");
+    // Random bytes of random lengths, and random bytes behind a valid header.
+    let mut x = 0x9e37_79b9_7f4a_7c15u64;
+    for _ in 0..3000 {
+        let n = (xorshift(&mut x) % 2048) as usize;
+        let mut b: Vec<u8> = (0..n).map(|_| xorshift(&mut x) as u8).collect();
+        if n >= 20 && xorshift(&mut x) % 2 == 0 {
+            b[..20].copy_from_slice(&good[..20]);
+            b[12..20].copy_from_slice(&(n as u64).to_le_bytes());
+        }
+        refused(&b, "random bytes");
+    }
+    // Random corruption re-sealed: gets past the checksum, so every field
+    // check behind it is exercised; refused or restored, never a crash.
+    let (mut accepted, mut rejected) = (0, 0);
+    for _ in 0..3000 {
+        let mut b = body.clone();
+        for _ in 0..1 + xorshift(&mut x) % 3 {
+            let i = 20 + (xorshift(&mut x) as usize) % (b.len() - 20);
+            b[i] = xorshift(&mut x) as u8;
+        }
+        let b = capi::reseal(b);
+        match f.restore_bytes(b.as_ptr(), b.len()) {
+            OK => {
+                accepted += 1;
+                // Whatever was accepted must be a state the FMU can work with.
+                assert!(f.outputs().len() == outputs.len());
+                assert_eq!(f.restore_bytes(good.as_ptr(), good.len()), OK);
+            }
+            ERROR => rejected += 1,
+            s => panic!("status {s}"),
+        }
+    }
+    eprintln!("re-sealed random corruption: {rejected} refused, {accepted} accepted (a changed value that is still valid)");
+    assert!(capi::errors(&f.messages()).iter().all(|m| m.status == ERROR));
+}
+
+#[test]
+fn deserialize_with_size_zero_null_or_huge_is_refused() {
+    use capi::*;
+    let (f, good) = running_instance();
+    let mut s: fmi2FMUstate = std::ptr::null_mut();
+    // SAFETY: each call passes a buffer of at least the size it says, or
+    // NULL / an impossible size, which are what is tested.
+    unsafe {
+        assert_eq!(fmi2DeSerializeFMUstate(f.c, good.as_ptr().cast(), 0, &mut s), ERROR, "size 0");
+        assert_eq!(fmi2DeSerializeFMUstate(f.c, std::ptr::null(), 0, &mut s), ERROR, "NULL, size 0");
+        assert_eq!(fmi2DeSerializeFMUstate(f.c, std::ptr::null(), good.len(), &mut s), ERROR, "NULL, size n");
+        assert_eq!(fmi2DeSerializeFMUstate(f.c, good.as_ptr().cast(), usize::MAX, &mut s), ERROR, "size usize::MAX");
+        assert_eq!(fmi2DeSerializeFMUstate(f.c, good.as_ptr().cast(), isize::MAX as usize + 1, &mut s), ERROR, "size > isize::MAX");
+        assert!(s.is_null());
+        let mut size = 0usize;
+        assert_eq!(fmi2GetFMUstate(f.c, &mut s), OK);
+        assert_eq!(fmi2SerializedFMUstateSize(f.c, s, &mut size), OK);
+        let mut buf = vec![0u8; size];
+        assert_eq!(fmi2SerializeFMUstate(f.c, s, buf.as_mut_ptr().cast(), 0), ERROR, "size 0 buffer");
+        assert_eq!(fmi2SerializeFMUstate(f.c, s, buf.as_mut_ptr().cast(), size - 1), ERROR, "one byte short");
+        assert_eq!(fmi2FreeFMUstate(f.c, &mut s), OK);
+    }
+    let m = f.take_messages();
+    assert_eq!(capi::errors(&m).len(), 7, "each refusal logged: {m:?}");
+}
+
+/// A state carries its own parameters (FMI: the complete FMU state), so a
+/// whole state of an instance with k = 3 is restored as that run, k and
+/// all, and continues exactly as the original would. What must be refused
+/// is a state whose simulation was made with other parameters than the
+/// state's own parameter section: a spliced state, re-sealed past the checksum.
+#[test]
+fn a_state_from_another_parameterisation_restores_that_run_and_a_spliced_one_is_refused() {
+    let other = Fmu::new();
+    assert_eq!(other.set_real("k", 3.0), OK);
+    other.init(Some(1e-8));
+    assert_eq!(other.step(0.0, 1.234), OK);
+    let theirs = other.state_bytes();
+    let (mine, ours) = running_instance();
+    assert_eq!(mine.restore_bytes(theirs.as_ptr(), theirs.len()), OK);
+    assert_eq!(mine.real("k"), 3.0, "the state's parameters come with it");
+    assert_eq!(mine.step(1.234, 1.0), OK);
+    assert_eq!(other.step(1.234, 1.0), OK);
+    assert_eq!(mine.outputs(), other.outputs(), "the restored run goes on as the original");
+    // Spliced: our parameter section with their simulation. Both states
+    // have the same layout; the parameter section precedes the simulation.
+    assert_eq!(ours.len(), theirs.len());
+    let k_bits = 3.0f64.to_le_bytes();
+    let k_at = theirs.windows(8).position(|w| w == k_bits).expect("k in the state");
+    let mut spliced = theirs[..theirs.len() - 8].to_vec();
+    spliced[k_at..k_at + 8].copy_from_slice(&ours[k_at..k_at + 8]);
+    let spliced = capi::reseal(spliced);
+    mine.take_messages();
+    assert_eq!(mine.restore_bytes(spliced.as_ptr(), spliced.len()), ERROR);
+    let m = mine.take_messages();
+    assert!(m.len() == 1 && m[0].text.contains("parameter k"), "names the parameter: {m:?}");
+}
+
+#[test]
+fn fmu_state_pointers_of_another_instance_or_freed_ones_are_handled() {
+    use capi::*;
+    let (a, _) = running_instance();
+    let (b, _) = running_instance();
+    let mut s: fmi2FMUstate = std::ptr::null_mut();
+    // SAFETY: live instances; `s` is one of this FMU's states until freed.
+    unsafe {
+        assert_eq!(fmi2GetFMUstate(a.c, &mut s), OK);
+        assert_eq!(fmi2SetFMUstate(b.c, s), OK, "a state of the same FMU fits any instance");
+        assert_eq!(a.outputs(), b.outputs());
+        assert_eq!(fmi2FreeFMUstate(b.c, &mut s), OK);
+        assert!(s.is_null(), "freeing clears the pointer");
+        assert_eq!(fmi2FreeFMUstate(b.c, &mut s), OK, "freeing NULL is fine");
+        assert_eq!(fmi2SetFMUstate(b.c, s), ERROR);
+        let mut junk = [0u64; 64];
+        let mut bogus: fmi2FMUstate = junk.as_mut_ptr().cast();
+        assert_eq!(fmi2SetFMUstate(b.c, bogus), ERROR);
+        assert_eq!(fmi2FreeFMUstate(b.c, &mut bogus), ERROR);
+        let mut size = 0usize;
+        assert_eq!(fmi2SerializedFMUstateSize(b.c, bogus, &mut size), ERROR);
+    }
+}
+
+// ---------------------------------------------------------------------------
+// 8. Long runs: 1e6 doSteps of 1 ms
+// ---------------------------------------------------------------------------
+
+/// Resident set size of this process [kB], from /proc/self/status.
+fn rss_kb() -> u64 {
+    let s = std::fs::read_to_string("/proc/self/status").expect("/proc/self/status");
+    let line = s.lines().find(|l| l.starts_with("VmRSS:")).expect("VmRSS");
+    line.split_whitespace().nth(1).unwrap().parse().unwrap()
+}
+
+/// `n` doSteps of `h`; the importer computes its communication points as
+/// its own running sum (`t += h`) or, as FMPy does, as `i * h`.
+fn long_run(n: u64, h: f64, running_sum: bool) -> (f64, f64, u64, u64, Duration) {
+    let f = Fmu::new();
+    f.init(None);
+    let mut t = 0.0f64;
+    let point = |i: u64, t: f64| if running_sum { t } else { i as f64 * h };
+    // Warm up past the first allocations, then measure.
+    for i in 0..1000 {
+        assert_eq!(f.step(point(i, t), h), OK);
+        t = point(i, t) + h;
+    }
+    let rss0 = rss_kb();
+    let start = Instant::now();
+    for i in 1000..n {
+        let ccp = point(i, t);
+        let s = f.step(ccp, h);
+        assert_eq!(s, OK, "step {i} at t = {ccp}: {:?}", f.messages().last());
+        t = ccp + h;
+        if i % 100_000 == 0 {
+            assert_eq!(f.last_time().to_bits(), t.to_bits(), "after {i} steps");
+        }
+    }
+    let took = start.elapsed();
+    let rss1 = rss_kb();
+    (t, f.last_time(), rss0, rss1, took)
+}
+
+/// 1e6 doSteps of 1 ms (1000 s of the default case): the FMU's time is the
+/// importer's own ccp + h, bit for bit, and memory does not grow. An
+/// importer that computes its points as i * h is within the FMU's time check.
+#[test]
+fn a_million_steps_keep_time_exact_and_memory_flat() {
+    for running_sum in [true, false] {
+        let (t, fmu_t, rss0, rss1, took) = long_run(1_000_000, 1e-3, running_sum);
+        eprintln!("1e6 doSteps of 1 ms (points by {}): {took:.2?}, RSS {rss0} -> {rss1} kB, t = {t}", if running_sum { "t += h" } else { "i * h" });
+        assert_eq!(fmu_t.to_bits(), t.to_bits(), "FMU time {fmu_t} vs the importer's ccp + h = {t}");
+        assert!(rss1 <= rss0 + 1024, "RSS grew from {rss0} to {rss1} kB");
+    }
+}
+
+// ---------------------------------------------------------------------------
+// 9. Threads: 8 instances at once give the results of each alone
+// ---------------------------------------------------------------------------
+
+/// One of eight different runs: every output after each of 200 steps.
+fn threaded_case(n: usize) -> Vec<Vec<u64>> {
+    let f = Fmu::new();
+    let (load_case, drive) = [(1, 1), (1, 2), (1, 3), (2, 1), (2, 2), (3, 1), (1, 4), (3, 3)][n];
+    assert_eq!(f.set_integer("loadCase", load_case), OK);
+    assert_eq!(f.set_integer("drive", drive), OK);
+    assert_eq!(f.set_boolean("preloaded", n % 2 == 0), OK);
+    assert_eq!(f.set_real("driveTorque", 10.0 + n as f64), OK);
+    assert_eq!(f.set_integer("brake.law", 1 + (n % 2) as i32), OK);
+    f.init(Some([1e-6, 1e-8, 1e-10][n % 3]));
+    let mut t = 0.0;
+    let mut trace = Vec::with_capacity(200);
+    for i in 0..200 {
+        if i == 120 {
+            assert_eq!(f.set_boolean("emergencyStop", true), OK);
+        }
+        assert_eq!(f.step(t, 0.05), OK);
+        t += 0.05;
+        trace.push(f.outputs());
+    }
+    trace
+}
+
+#[test]
+fn eight_instances_on_eight_threads_are_bit_identical_to_each_alone() {
+    let alone: Vec<_> = (0..8).map(threaded_case).collect();
+    for round in 0..3 {
+        let barrier = std::sync::Arc::new(std::sync::Barrier::new(8));
+        let handles: Vec<_> = (0..8)
+            .map(|n| {
+                let barrier = barrier.clone();
+                std::thread::spawn(move || {
+                    barrier.wait();
+                    threaded_case(n)
+                })
+            })
+            .collect();
+        for (n, h) in handles.into_iter().enumerate() {
+            assert_eq!(h.join().expect("no panic"), alone[n], "round {round}, instance {n}");
+        }
+    }
+}
