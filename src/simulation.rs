@@ -428,6 +428,16 @@ impl<S: Stepper<N>> Run<S> {
         self.seg = None;
         let stats = self.stepper.stats();
         self.stepper = S::restart(self.tol, &ModeRhs(&self.pt), self.t, self.y, self.h_max, h_hint, stats);
+        // The stepper's own first guess is 0.01 |y| / |y'|. Restarted where
+        // the state is nearly zero on the scale of a tight tolerance (J1 at
+        // rest at the untwisted point, tol 1e-10) that is ~1e-15 s, below the
+        // stepper's underflow limit of 16 eps |t|: the step would fail
+        // before it is tried. Start safely above that limit instead and let
+        // the controller grow the step (or reject it, as it must).
+        let floor = (1e3 * f64::EPSILON * self.t.abs()).min(self.h_max);
+        if self.stepper.h().abs() < floor {
+            self.stepper.set_h(floor);
+        }
     }
 
     fn apply(&mut self, s: Switch) {

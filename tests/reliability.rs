@@ -736,6 +736,43 @@ fn random_valid_parameter_sets_run_balance_their_energy_and_stay_finite() {
     }
 }
 
+/// Found after the fix above (a restart without the old step size): J1
+/// swings on the shaft while the deck rests on its supports and comes to
+/// rest exactly at the untwisted point, where the slip-ring drive changes
+/// branch. Restarted there at tol 1e-10, the stepper's first guess
+/// (0.01 |y| / |y'| with y ~ 1e-15) was below its underflow limit, and the
+/// step failed before it was tried: StepSizeUnderflow, the FMU terminated.
+#[test]
+fn restart_at_a_state_near_zero_does_not_underflow() {
+    let p = Parameters {
+        load_case: LoadCase::OpeningFromClosed,
+        direction: Direction::Closing,
+        drive: DriveLaw::SlipRing,
+        j1: 0.8469374755866901,
+        j2: 0.019950558242329785,
+        k: 79.70021990674884,
+        c: 0.0,
+        m1: -43.16365357962806,
+        m2: 7.415296555017911,
+        wn: 19.23726474603606,
+        w0: 0.0,
+        preloaded: false,
+        motor: MotorData { mst: 0.96089073168821, mbd: 27.226826859287502, sb: 0.6459404807730209, sn: 0.0, b0: 0.8713717266841016, b1: 0.0 },
+        brake: BrakeData { law: BrakeLaw::Smoothed, mmax: 30.55134345643956, mhold: 48.22677066343237, c1: 4.521468659163272, c2: 3.352104491443862, normalize: false },
+    };
+    let inputs = Inputs { emergency_stop: false, drive_torque: 46.02928511724208, load_torque: 1.3897967722725457 };
+    for tol in [1e-8, 1e-10, 1e-12] {
+        let mut s = Simulation::new(p, 0.0, Some(tol), inputs).unwrap();
+        let stored0 = s.powertrain().stored_energy(s.state());
+        let mut guard = chatter_guard();
+        for i in 1..=3000 {
+            s.advance(1e-3 * i as f64, &mut guard).unwrap_or_else(|e| panic!("tol {tol:e}: {e}"));
+        }
+        let (res, scale) = energy_residual(&s, stored0);
+        assert!(res.abs() <= energy_bound(tol) * scale, "tol {tol:e}: energy residual {res:e} of {scale} J");
+    }
+}
+
 /// Exploration, not a check: samples `EXPLORE_N` cases from a fixed seed and
 /// prints every one that fails, each in its own thread with a wall-clock cap
 /// (a stuck run is reported and left behind). `cargo test --release --test
