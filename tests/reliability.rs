@@ -683,8 +683,10 @@ fn run_case(p: Parameters, sc: Scenario) -> Result<f64, TestCaseError> {
         prop_assert!(rel.is_finite(), "energy residual {} of {} J at t = {}", res, scale, t);
         worst = worst.max(rel);
     }
+    // Each advance stayed within the step budget (it would have failed
+    // otherwise); the whole run may take more steps than one budget.
     let st = s.stats();
-    prop_assert!(st.accepted + st.rejected < STEP_BUDGET, "{:?}", st);
+    prop_assert!(st.accepted + st.rejected < STEP_BUDGET * n as u64, "{:?}", st);
     prop_assert!(
         worst <= energy_bound(sc.tol),
         "energy balance: worst relative residual {:e} > {:e} (tol {:e})",
