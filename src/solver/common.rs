@@ -46,7 +46,13 @@ pub(crate) fn lin_comb<const N: usize, const M: usize>(
 
 #[inline(always)]
 pub(crate) fn all_finite<const N: usize>(v: &SVector<f64, N>) -> bool {
-    v.iter().all(|x| x.is_finite())
+    // No early exit: the common all-finite case is then a few vector
+    // compares instead of one branch per component (hot: every stage).
+    let mut ok = true;
+    for i in 0..N {
+        ok &= v[i].is_finite();
+    }
+    ok
 }
 
 /// Below this |h| the step no longer changes t by more than a few ulps, so

@@ -411,6 +411,20 @@ fn json(timing: &Timing) -> String {
 
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
+    if let Some(i) = args.iter().position(|a| a == "--profile") {
+        // For valgrind --tool=callgrind: `--profile <case name part> <tol> <runs>`
+        // repeats whole 10 s runs of the first matching variant.
+        let what = args.get(i + 1).map(String::as_str).unwrap_or("opening, constant");
+        let tol: f64 = args.get(i + 2).and_then(|a| a.parse().ok()).unwrap_or(1e-6);
+        let runs: usize = args.get(i + 3).and_then(|a| a.parse().ok()).unwrap_or(100);
+        let (name, p) = variants().into_iter().find(|(n, _)| n.contains(what)).expect("no such load case");
+        for _ in 0..runs {
+            black_box(whole_run(black_box(p), tol, 10.0));
+        }
+        let s = whole_run(p, tol, 10.0);
+        println!("{name} at {tol:e}: {} x {} ({:?})", runs, s.method(), s.stats());
+        return;
+    }
     let json_at = args.iter().position(|a| a == "--json");
     let bench = args.iter().any(|a| a == "--bench");
     if json_at.is_none() && !bench {
