@@ -425,6 +425,34 @@ fn main() {
         println!("{name} at {tol:e}: {} x {} ({:?})", runs, s.method(), s.stats());
         return;
     }
+    if args.iter().any(|a| a == "--digest") {
+        // Every output bit of every variant, whole-run and stepped, as a
+        // fingerprint: a hot-path change must leave it unchanged.
+        for (name, p) in variants() {
+            for tol in [1e-6, 1e-8, 1e-10] {
+                let mut h = 0xcbf29ce484222325u64;
+                let mut mix = |x: f64| {
+                    h ^= x.to_bits();
+                    h = h.wrapping_mul(0x100000001b3);
+                };
+                let s = whole_run(p, tol, 10.0);
+                let o = s.outputs();
+                for x in [o.phi1, o.phi2, o.w1, o.w2, o.spring_torque, o.peak_spring_torque, o.peak_time] {
+                    mix(x);
+                }
+                let mut s = new_sim(p, tol);
+                for i in 1..=3000 {
+                    s.advance(i as f64 * 0.0037, &mut |_| {}).expect("advance");
+                    let o = s.outputs();
+                    for x in [o.phi1, o.phi2, o.w1, o.w2, o.shaft_torque, o.brake_torque, o.peak_spring_torque, o.peak_time] {
+                        mix(x);
+                    }
+                }
+                println!("{name:<30} {tol:>6.0e} {h:016x} {:?}", s.stats());
+            }
+        }
+        return;
+    }
     let json_at = args.iter().position(|a| a == "--json");
     let bench = args.iter().any(|a| a == "--bench");
     if json_at.is_none() && !bench {
