@@ -424,31 +424,32 @@ impl<S: Stepper<N>> Run<S> {
             return Err(SimError::NonFinite { t: self.t });
         }
         let mut steps = 0u64;
+        let k = self.pt.shaft.k;
         while t_end > self.t {
-            let seg = match self.seg {
-                Some(seg) => seg,
-                None => {
-                    steps += 1;
-                    if steps > STEP_BUDGET {
-                        return Err(SimError::StepBudget { t: self.t, steps: STEP_BUDGET });
-                    }
-                    self.take_step()?;
-                    continue;
+            // The step under way is read in place: it is several hundred
+            // bytes, and copying it out cost more than the peak search.
+            let Some(seg) = self.seg.as_ref() else {
+                steps += 1;
+                if steps > STEP_BUDGET {
+                    return Err(SimError::StepBudget { t: self.t, steps: STEP_BUDGET });
                 }
+                self.take_step()?;
+                continue;
             };
             if t_end < seg.end {
                 let y = seg.dense.eval(t_end);
-                self.commit(&seg, t_end, &y);
+                Self::commit(&mut self.peak, &mut self.peak_time, k, self.t, seg, t_end, &y);
                 self.t = t_end;
                 self.y = y;
                 break;
             }
-            let y = if seg.pending.is_none() && seg.end == self.stepper.t() { self.stepper.y() } else { seg.dense.eval(seg.end) };
-            self.commit(&seg, seg.end, &y);
-            self.t = seg.end;
+            let (end, pending) = (seg.end, seg.pending);
+            let y = if pending.is_none() && end == self.stepper.t() { self.stepper.y() } else { seg.dense.eval(end) };
+            Self::commit(&mut self.peak, &mut self.peak_time, k, self.t, seg, end, &y);
+            self.t = end;
             self.y = y;
             self.seg = None;
-            if let Some(s) = seg.pending {
+            if let Some(s) = pending {
                 self.apply(s);
                 let hint = Some(self.stepper.h());
                 self.settle_and_restart(hint);
@@ -466,9 +467,9 @@ impl<S: Stepper<N>> Run<S> {
             Err(StepError::NonFinite { .. }) => return Err(SimError::NonFinite { t: self.t }),
         };
         let (end, pending) = self.locate_event(&dense);
-        let mut seg = Segment { dense, end, pending, candidates: [(0.0, 0.0); MAX_CANDIDATES], n_candidates: 0 };
-        Self::locate_twist_extrema(self.pt.shaft.k, &mut seg);
-        self.seg = Some(seg);
+        let k = self.pt.shaft.k;
+        let seg = self.seg.insert(Segment { dense, end, pending, candidates: [(0.0, 0.0); MAX_CANDIDATES], n_candidates: 0 });
+        Self::locate_twist_extrema(k, seg);
         Ok(())
     }
 
@@ -511,7 +512,7 @@ impl<S: Stepper<N>> Run<S> {
     /// Where the twist has an extremum inside the segment: roots of the slope
     /// of its own interpolant, so that no sample between them can exceed it.
     fn locate_twist_extrema(k: f64, seg: &mut Segment<S::Dense>) {
-        let d = seg.dense;
+        let d = &seg.dense;
         let (t0, end) = (d.t0(), seg.end);
         let slope = |t: f64| d.eval_derivative_component(THETA, t);
         let (mut ta, mut da) = (t0, slope(t0));
@@ -531,18 +532,27 @@ impl<S: Stepper<N>> Run<S> {
         }
     }
 
-    /// Fold the segment's extrema up to `t_c`, and the value at `t_c`, into the peak.
-    fn commit(&mut self, seg: &Segment<S::Dense>, t_c: f64, y_c: &State) {
+    /// Fold the segment's extrema in `(t_from, t_c]`, and the value at `t_c`,
+    /// into the peak. On the run's fields, so that the segment stays borrowed.
+    fn commit(
+        peak: &mut f64,
+        peak_time: &mut f64,
+        k: f64,
+        t_from: f64,
+        seg: &Segment<S::Dense>,
+        t_c: f64,
+        y_c: &State,
+    ) {
         for &(t, v) in &seg.candidates[..seg.n_candidates] {
-            if t > self.t && t <= t_c && v > self.peak {
-                self.peak = v;
-                self.peak_time = t;
+            if t > t_from && t <= t_c && v > *peak {
+                *peak = v;
+                *peak_time = t;
             }
         }
-        let v = (self.pt.shaft.k * y_c[THETA]).abs();
-        if v > self.peak {
-            self.peak = v;
-            self.peak_time = t_c;
+        let v = (k * y_c[THETA]).abs();
+        if v > *peak {
+            *peak = v;
+            *peak_time = t_c;
         }
     }
 
