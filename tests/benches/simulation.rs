@@ -184,6 +184,18 @@ impl OdeSystem<N> for ModeRhs {
     }
 }
 
+/// The error scale of Simulation's run (characteristic twist, angle, twist
+/// rate and speed; also scipy's atol / rtol) and the initial state.
+fn error_scale_and_start(p: &Parameters) -> (State, State) {
+    let d = rules::derived(p);
+    let torque = p.m2.abs().max(p.m1.abs()).max(p.motor.mbd).max(p.brake.mmax).max(1e-6);
+    let twist = torque / p.k;
+    let speed = p.wn.max(p.w0.abs());
+    let scale = SVector::<f64, N>::from([twist, twist.max(1.0), twist * d.omega, speed, 0.0, 0.0, 0.0, 0.0]);
+    let (_, y0) = Powertrain::new(p, Loads::default()).expect("valid");
+    (scale, y0)
+}
+
 fn replica<S: Stepper<N>>(c: &ClosedForm, tol: f64) -> (f64, Stats) {
     let p = c.params;
     let rel = tol.clamp(Simulation::TOLERANCE_RANGE.0, Simulation::TOLERANCE_RANGE.1);
@@ -192,10 +204,7 @@ fn replica<S: Stepper<N>>(c: &ClosedForm, tol: f64) -> (f64, Stats) {
         pt.apply_emergency_stop(&y);
     }
     let d = rules::derived(&p);
-    let torque = p.m2.abs().max(p.m1.abs()).max(p.motor.mbd).max(p.brake.mmax).max(1e-6);
-    let twist = torque / p.k;
-    let speed = p.wn.max(p.w0.abs());
-    let scale = SVector::<f64, N>::from([twist, twist.max(1.0), twist * d.omega, speed, 0.0, 0.0, 0.0, 0.0]);
+    let (scale, _) = error_scale_and_start(&p);
     let local = rel * Simulation::LOCAL_TOLERANCE_FACTOR;
     let tol = Tolerance { rel: local, abs: scale * local, in_norm: [true, true, true, true, false, false, false, false] };
     let h_max = std::f64::consts::TAU / d.omega / 8.0;
@@ -377,10 +386,12 @@ fn json(timing: &Timing) -> String {
         }
         let p = c.params;
         let d = rules::derived(&p);
+        let (scale, y0) = error_scale_and_start(&p);
+        let list = |v: &[f64]| v.iter().map(|x| format!("{x:e}")).collect::<Vec<_>>().join(", ");
         cases.push(format!(
             "{{\"name\": \"{}\", \"t_end\": {:e}, \"grid\": {GRID}, \
              \"params\": {{\"load_case\": {}, \"j1\": {:e}, \"j2\": {:e}, \"k\": {:e}, \"c\": {:e}, \"m1\": {:e}, \"m2\": {:e}, \"wn\": {:e}, \"w0\": {:e}, \"mmax\": {:e}, \"mbd\": {:e}, \"omega\": {:e}, \"zeta\": {:e}, \"epsilon\": {:e}}}, \
-             \"runs\": [{}], \"work_precision\": [{}]}}",
+             \"scale\": [{}], \"y0\": [{}], \"runs\": [{}], \"work_precision\": [{}]}}",
             c.name,
             c.t_end,
             p.load_case.index(),
@@ -397,6 +408,8 @@ fn json(timing: &Timing) -> String {
             d.omega,
             d.zeta,
             d.epsilon,
+            list(&scale.as_slice()[..4]),
+            list(&y0.as_slice()[..4]),
             runs.join(", "),
             wp.join(", ")
         ));
