@@ -329,7 +329,9 @@ impl<S: Stepper<N>> Run<S> {
         // At most an eighth of the natural period per step: the switching
         // functions and the twist extrema are sampled inside each step.
         let h_max = std::f64::consts::TAU / d.omega / 8.0;
-        let stepper = S::restart(tol, &ModeRhs(&pt), start_time, y, h_max, None, Stats::default());
+        // Started once, by settle_and_restart below, when the modes due at
+        // t0 are known: starting here too would cost two rhs calls for nothing.
+        let stepper = S::unstarted(tol, start_time, y, h_max);
         let mut run = Run {
             params,
             pt,

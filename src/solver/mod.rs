@@ -39,6 +39,10 @@ pub trait Stepper<const N: usize>: Copy {
         h_hint: Option<f64>,
         stats: Stats,
     ) -> Self;
+    /// A stepper at `(t, y)` that has not started: no derivative evaluated
+    /// yet, so it costs nothing; `restart` it before the first `step` (a
+    /// `step` on it fails with `StepSizeUnderflow`).
+    fn unstarted(tol: Tolerance<N>, t: f64, y: SVector<f64, N>, h_max: f64) -> Self;
     /// See [`Dopri5::step`].
     fn step(&mut self, sys: &impl OdeSystem<N>) -> Result<Self::Dense, StepError>;
     fn t(&self) -> f64;
@@ -88,6 +92,19 @@ macro_rules! impl_dense_and_stepper {
                 stats: Stats,
             ) -> Self {
                 $stepper::restart(tol, sys, t, y, h_max, h_hint, stats)
+            }
+            fn unstarted(tol: Tolerance<N>, t: f64, y: SVector<f64, N>, h_max: f64) -> Self {
+                $stepper {
+                    tol,
+                    t,
+                    y,
+                    f: SVector::<f64, N>::zeros(),
+                    h: f64::NAN,
+                    h_max: common::sanitize_h_max(h_max),
+                    err_old: common::ERR_OLD_FLOOR,
+                    last_rejected: false,
+                    stats: Stats::default(),
+                }
             }
             #[inline]
             fn step(&mut self, sys: &impl OdeSystem<N>) -> Result<Self::Dense, StepError> {
@@ -140,4 +157,34 @@ pub struct Stats {
     pub rhs_evals: u64,
     pub accepted: u64,
     pub rejected: u64,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    struct Decay;
+    impl OdeSystem<1> for Decay {
+        fn rhs(&self, _t: f64, y: &SVector<f64, 1>) -> SVector<f64, 1> {
+            -y
+        }
+    }
+
+    fn unstarted_is_free_and_refuses_to_step<S: Stepper<1>>() {
+        let tol = Tolerance { rel: 1e-8, abs: SVector::<f64, 1>::repeat(1e-8), in_norm: [true] };
+        let y = SVector::<f64, 1>::new(1.0);
+        let mut s = S::unstarted(tol, 0.0, y, 0.5);
+        assert_eq!(s.stats(), Stats::default());
+        assert!(matches!(s.step(&Decay), Err(StepError::StepSizeUnderflow { .. })));
+        assert_eq!((s.t(), s.y()), (0.0, y), "a refused step leaves the state");
+        let mut s = S::restart(tol, &Decay, s.t(), s.y(), 0.5, None, s.stats());
+        let d = s.step(&Decay).expect("started");
+        assert!(d.t1() > 0.0 && s.h() <= 0.5);
+    }
+
+    #[test]
+    fn unstarted_steppers_cost_nothing_and_cannot_step() {
+        unstarted_is_free_and_refuses_to_step::<Dopri5<1>>();
+        unstarted_is_free_and_refuses_to_step::<Dop853<1>>();
+    }
 }

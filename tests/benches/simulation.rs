@@ -209,10 +209,7 @@ fn replica<S: Stepper<N>>(c: &ClosedForm, tol: f64) -> (f64, Stats) {
     let tol = Tolerance { rel: local, abs: scale * local, in_norm: [true, true, true, true, false, false, false, false] };
     let h_max = std::f64::consts::TAU / d.omega / 8.0;
     let sys = ModeRhs(pt);
-    // Simulation::new starts the stepper, settles the modes due at t0 and
-    // starts it again: the first start's evaluations are in its count.
-    let first = S::restart(tol, &sys, 0.0, y, h_max, None, Stats::default());
-    let mut st = S::restart(tol, &sys, 0.0, y, h_max, None, first.stats());
+    let mut st = S::restart(tol, &sys, 0.0, y, h_max, None, Stats::default());
     let mut err = 0.0f64;
     let mut points = grid(c.t_end).peekable();
     while points.peek().is_some() {
