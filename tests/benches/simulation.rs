@@ -196,7 +196,7 @@ fn error_scale_and_start(p: &Parameters) -> (State, State) {
     (scale, y0)
 }
 
-fn replica<S: Stepper<N>>(c: &ClosedForm, tol: f64) -> (f64, Stats) {
+fn replica<S: Stepper<N>>(c: &ClosedForm, tol: f64, on_grid: bool) -> (f64, Stats) {
     let p = c.params;
     let rel = tol.clamp(Simulation::TOLERANCE_RANGE.0, Simulation::TOLERANCE_RANGE.1);
     let (mut pt, y) = Powertrain::new(&p, Loads::default()).expect("valid");
@@ -211,6 +211,12 @@ fn replica<S: Stepper<N>>(c: &ClosedForm, tol: f64) -> (f64, Stats) {
     let sys = ModeRhs(pt);
     let mut st = S::restart(tol, &sys, 0.0, y, h_max, None, Stats::default());
     let mut err = 0.0f64;
+    if !on_grid {
+        while st.t() < c.t_end {
+            black_box(st.step(&sys).expect("step"));
+        }
+        return (f64::NAN, st.stats());
+    }
     let mut points = grid(c.t_end).peekable();
     while points.peek().is_some() {
         let dense = st.step(&sys).expect("step");
@@ -228,8 +234,8 @@ fn replica<S: Stepper<N>>(c: &ClosedForm, tol: f64) -> (f64, Stats) {
 
 fn replica_of(pair: &str, c: &ClosedForm, tol: f64) -> (f64, Stats) {
     match pair {
-        "DOPRI5" => replica::<Dopri5<N>>(c, tol),
-        _ => replica::<Dop853<N>>(c, tol),
+        "DOPRI5" => replica::<Dopri5<N>>(c, tol, true),
+        _ => replica::<Dop853<N>>(c, tol, true),
     }
 }
 
@@ -427,6 +433,19 @@ fn main() {
         let what = args.get(i + 1).map(String::as_str).unwrap_or("opening, constant");
         let tol: f64 = args.get(i + 2).and_then(|a| a.parse().ok()).unwrap_or(1e-6);
         let runs: usize = args.get(i + 3).and_then(|a| a.parse().ok()).unwrap_or(100);
+        if let Some(pair) = what.strip_prefix("stepper ") {
+            // The stepper alone on the damped opening: what Simulation adds is the rest.
+            let c = closed_forms().into_iter().find(|c| c.name == "damped opening").unwrap();
+            let run = |c: &ClosedForm| match pair {
+                "DOPRI5" => replica::<Dopri5<N>>(c, tol, false),
+                _ => replica::<Dop853<N>>(c, tol, false),
+            };
+            for _ in 0..runs {
+                black_box(run(black_box(&c)));
+            }
+            println!("stepper {pair} at {tol:e}: {:?}", run(&c).1);
+            return;
+        }
         let (name, p) = variants().into_iter().find(|(n, _)| n.contains(what)).expect("no such load case");
         for _ in 0..runs {
             black_box(whole_run(black_box(p), tol, 10.0));
