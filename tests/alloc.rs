@@ -124,3 +124,106 @@ fn the_counter_sees_allocations() {
     assert_eq!(v.len(), 3);
     assert!(allocations() > before, "the counting allocator is in place");
 }
+
+/// The exported C API, linked from the rlib (the `#[no_mangle]` functions of
+/// `src/fmi2/api.rs`), so that this binary's counting allocator sees every
+/// allocation the FMU makes.
+mod c_api {
+    use fmi_sys::fmi2::*;
+    extern "C" {
+        pub fn fmi2Instantiate(
+            name: fmi2String,
+            ty: fmi2Type,
+            guid: fmi2String,
+            resources: fmi2String,
+            functions: *const fmi2CallbackFunctions,
+            visible: fmi2Boolean,
+            logging_on: fmi2Boolean,
+        ) -> fmi2Component;
+        pub fn fmi2FreeInstance(c: fmi2Component);
+        pub fn fmi2SetupExperiment(c: fmi2Component, tol_defined: fmi2Boolean, tol: f64, start: f64, stop_defined: fmi2Boolean, stop: f64) -> fmi2Status;
+        pub fn fmi2EnterInitializationMode(c: fmi2Component) -> fmi2Status;
+        pub fn fmi2ExitInitializationMode(c: fmi2Component) -> fmi2Status;
+        pub fn fmi2DoStep(c: fmi2Component, t: f64, h: f64, no_set_prior: fmi2Boolean) -> fmi2Status;
+        pub fn fmi2GetReal(c: fmi2Component, vr: *const fmi2ValueReference, n: usize, v: *mut f64) -> fmi2Status;
+        pub fn fmi2SetReal(c: fmi2Component, vr: *const fmi2ValueReference, n: usize, v: *const f64) -> fmi2Status;
+        pub fn fmi2GetBoolean(c: fmi2Component, vr: *const fmi2ValueReference, n: usize, v: *mut fmi2Boolean) -> fmi2Status;
+        pub fn fmi2SetBoolean(c: fmi2Component, vr: *const fmi2ValueReference, n: usize, v: *const fmi2Boolean) -> fmi2Status;
+    }
+}
+
+/// The importer's memory callbacks count too (the FMU announces that it
+/// does not use them; this checks it).
+static CALLBACK_ALLOCS: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+
+unsafe extern "C" fn allocate(n: usize, size: usize) -> *mut std::ffi::c_void {
+    CALLBACK_ALLOCS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    unsafe { libc::calloc(n, size) }
+}
+
+unsafe extern "C" fn free_memory(p: *mut std::ffi::c_void) {
+    unsafe { libc::free(p) }
+}
+
+fn guid() -> std::ffi::CString {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/modelDescription/modelDescription.xml");
+    let xml = std::fs::read_to_string(path).expect("modelDescription.xml");
+    let at = xml.find("guid=\"").expect("guid attribute") + 6;
+    let end = at + xml[at..].find('"').expect("closing quote");
+    std::ffi::CString::new(&xml[at..end]).unwrap()
+}
+
+#[test]
+fn fmi2_do_step_in_1_ms_steps_does_not_allocate() {
+    use c_api::*;
+    use fmi_sys::fmi2::*;
+    let functions = fmi2CallbackFunctions {
+        logger: Some(fmi_sys::fmi2::logger::callback_logger_handler),
+        allocateMemory: Some(allocate),
+        freeMemory: Some(free_memory),
+        stepFinished: None,
+        componentEnvironment: std::ptr::null_mut(),
+    };
+    let guid = guid();
+    // Outputs phi1 .. peakTime and the two Boolean outputs; the inputs.
+    let real_out: Vec<fmi2ValueReference> = (200..=209).collect();
+    let bool_out: [fmi2ValueReference; 2] = [210, 211];
+    let real_in: [fmi2ValueReference; 2] = [101, 102];
+    let bool_in: [fmi2ValueReference; 1] = [100];
+    for tol in [1e-6, 1e-10] {
+        // SAFETY: the FMI calling sequence with valid pointers and lengths.
+        unsafe {
+            let at_start = allocations();
+            let c = fmi2Instantiate(c"alloc".as_ptr(), fmi2Type_fmi2CoSimulation, guid.as_ptr(), c"".as_ptr(), &functions, 0, 0);
+            assert!(!c.is_null(), "fmi2Instantiate");
+            // The instance is a Box of the rlib: proof that the counter sees the FMU's allocations.
+            assert!(allocations() > at_start, "fmi2Instantiate allocated nothing the counter saw");
+            assert_eq!(fmi2SetupExperiment(c, 1, tol, 0.0, 0, 0.0), fmi2Status_fmi2OK);
+            assert_eq!(fmi2EnterInitializationMode(c), fmi2Status_fmi2OK);
+            assert_eq!(fmi2ExitInitializationMode(c), fmi2Status_fmi2OK);
+            let mut reals = vec![0.0; real_out.len()];
+            let mut bools = [0; 2];
+            let h = 1e-3;
+            // A whole importer cycle per step: set inputs, step, read outputs.
+            let mut cycle = |i: usize| {
+                assert_eq!(fmi2SetReal(c, real_in.as_ptr(), 2, [0.0, 0.0].as_ptr()), fmi2Status_fmi2OK);
+                assert_eq!(fmi2SetBoolean(c, bool_in.as_ptr(), 1, [0].as_ptr()), fmi2Status_fmi2OK);
+                let t = i as f64 * h;
+                assert_eq!(fmi2DoStep(c, t, (i + 1) as f64 * h - t, 1), fmi2Status_fmi2OK);
+                assert_eq!(fmi2GetReal(c, real_out.as_ptr(), real_out.len(), reals.as_mut_ptr()), fmi2Status_fmi2OK);
+                assert_eq!(fmi2GetBoolean(c, bool_out.as_ptr(), 2, bools.as_mut_ptr()), fmi2Status_fmi2OK);
+            };
+            for i in 0..5 {
+                cycle(i);
+            }
+            let before = (allocations(), CALLBACK_ALLOCS.load(std::sync::atomic::Ordering::Relaxed));
+            for i in 5..10_000 {
+                cycle(i);
+            }
+            let after = (allocations(), CALLBACK_ALLOCS.load(std::sync::atomic::Ordering::Relaxed));
+            assert_eq!(after, before, "allocations (Rust, importer callbacks) in 9995 cycles of 1 ms at {tol:e}");
+            assert!(reals[0] > 0.0 && reals[8] > 0.0, "the drive turned and the peak was tracked: {reals:?}");
+            fmi2FreeInstance(c);
+        }
+    }
+}

@@ -28,7 +28,12 @@ use std::time::{Duration, Instant};
 
 /// Median wall time of one call of `f`: calls are batched so that a sample
 /// lasts at least `min_sample`, and the median over `samples` batches is taken.
-fn median_time(mut f: impl FnMut(), samples: usize, min_sample: Duration) -> Duration {
+fn median_time(f: impl FnMut(), samples: usize, min_sample: Duration) -> Duration {
+    median_and_min(f, samples, min_sample).0
+}
+
+/// The median and the fastest of the batches (the least disturbed by other load).
+fn median_and_min(mut f: impl FnMut(), samples: usize, min_sample: Duration) -> (Duration, Duration) {
     let t = Instant::now();
     f();
     let once = t.elapsed().max(Duration::from_nanos(20));
@@ -43,7 +48,7 @@ fn median_time(mut f: impl FnMut(), samples: usize, min_sample: Duration) -> Dur
         })
         .collect();
     v.sort_by(|a, b| a.partial_cmp(b).unwrap());
-    Duration::from_secs_f64(v[v.len() / 2])
+    (Duration::from_secs_f64(v[v.len() / 2]), Duration::from_secs_f64(v[0]))
 }
 
 struct Timing {
@@ -263,22 +268,24 @@ fn fmt_dur(d: Duration) -> String {
 }
 
 fn table_a(timing: &Timing) {
-    println!("A. Whole 10 s run through the Rust API (Simulation::new + one advance to 10 s), median of {} samples", timing.samples);
+    println!("A. Whole 10 s run through the Rust API (Simulation::new + one advance to 10 s), median (fastest) of {} samples", timing.samples);
     println!(
-        "{:<30} {:>6} {:>7} {:>11} {:>9} {:>8} {:>8} {:>8}",
-        "load case", "tol", "pair", "wall/10 s", "rhs/s", "steps", "rejected", "ns/rhs"
+        "{:<30} {:>6} {:>7} {:>11} {:>11} {:>7} {:>6} {:>8} {:>7}",
+        "load case", "tol", "pair", "wall/10 s", "(fastest)", "rhs/s", "steps", "rejected", "ns/rhs"
     );
     for (name, p) in variants() {
         for tol in [1e-6, 1e-10] {
             let s = whole_run(p, tol, 10.0);
             let st = s.stats();
-            let wall = median_time(|| { black_box(whole_run(black_box(p), tol, 10.0)); }, timing.samples, timing.min_sample);
+            let (wall, fastest) =
+                median_and_min(|| { black_box(whole_run(black_box(p), tol, 10.0)); }, timing.samples, timing.min_sample);
             println!(
-                "{:<30} {:>6.0e} {:>7} {:>11} {:>9.0} {:>8} {:>8} {:>8.1}",
+                "{:<30} {:>6.0e} {:>7} {:>11} {:>11} {:>7.0} {:>6} {:>8} {:>7.1}",
                 name,
                 tol,
                 s.method(),
                 fmt_dur(wall),
+                format!("({})", fmt_dur(fastest)),
                 st.rhs_evals as f64 / 10.0,
                 st.accepted,
                 st.rejected,
@@ -498,7 +505,7 @@ fn main() {
         println!("bench smoke test: ok (run `cargo bench --bench simulation` for figures)");
         return;
     }
-    let timing = Timing { samples: 15, min_sample: Duration::from_millis(2) };
+    let timing = Timing { samples: 21, min_sample: Duration::from_millis(2) };
     if let Some(i) = json_at {
         let out = json(&timing);
         match args.get(i + 1).filter(|a| !a.starts_with("--")) {
