@@ -478,8 +478,15 @@ impl<S: Stepper<N>> Run<S> {
     /// The earliest switching function that turns negative inside the step.
     fn locate_event(&self, dense: &S::Dense) -> (f64, Option<Switch>) {
         let (t0, t1) = (dense.t0(), dense.t1());
+        let switches = self.pt.switches();
+        if switches.iter().next().is_none() {
+            // Said outright: otherwise the compiler evaluates the dense output
+            // at the sample points ahead of the loop, even for a mode with no
+            // switching function at all (a third of the step's cost).
+            return (t1, None);
+        }
         let mut first: Option<(f64, Switch)> = None;
-        for s in self.pt.switches().iter() {
+        for s in switches.iter() {
             let g = |t: f64| self.pt.switch_value(s, &dense.eval(t));
             // At the start of a step the state is the exact restart point.
             let g0 = self.pt.switch_value(s, &self.y);
