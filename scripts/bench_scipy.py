@@ -147,7 +147,7 @@ def main():
     print("C. Ours (Simulation, Rust) against scipy.integrate.solve_ivp at equal accuracy")
     print("   job: integrate and deliver Mk on the 2000-point grid; error = max |Mk - closed form| [N.m]")
     hdr = (f"{'case':<26} {'tol':>6} {'pair':>6} {'our err':>9} {'our rhs':>7} {'our time':>9} | "
-           f"{'scipy':>6} {'rtol':>8} {'err':>9} {'nfev':>7} {'(bare)':>7} {'time':>9} | {'time ratio':>10} {'rhs ratio':>9}")
+           f"{'scipy':>6} {'rtol':>8} {'err':>9} {'nfev':>7} {'(bare)':>7} {'time':>9} | {'time ratio':>10} {'(faster)':>9} {'rhs ratio':>9}")
     print(hdr)
     for case in rust["cases"]:
         prob = problem(case)
@@ -165,7 +165,7 @@ def main():
                 print(f"{case['name']:<26} {run['tol']:>6.0e} {run['method']:>6} {run['max_err']:>9.2e} "
                       f"{run['rhs_evals']:>7} {fmt_t(run['wall_grid_s']):>9} | {m:>6} {s['rtol']:>8.1e} "
                       f"{s['max_err']:>9.2e} {s['nfev']:>7} {s['nfev_bare']:>7} {fmt_t(s['wall_s']):>9} | "
-                      f"{tr:>10.2e} {rr:>9.2f}")
+                      f"{tr:>10.2e} {f'{1 / tr:.0f}x':>9} {rr:>9.2f}")
     print("   time ratio = our time / scipy's (smaller is better for us); rhs ratio = our rhs evals / scipy's nfev")
     print("   nfev counts scipy's dense-output stages (t_eval); (bare) is the same rtol without output points")
     print()
