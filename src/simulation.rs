@@ -370,6 +370,14 @@ impl<S: Stepper<N>> Run<S> {
     }
 
     fn flush_queue(&mut self, on_event: &mut dyn FnMut(&Event)) {
+        // `queue` fills the first free slot and this empties them all, so the
+        // events are a prefix: an empty first slot means nothing to report.
+        // (Every `advance` calls this; walking all slots was a third of the
+        // cost of a communication step inside an integration step.)
+        if self.queued[0].is_none() {
+            debug_assert!(self.queued.iter().all(Option::is_none));
+            return;
+        }
         for slot in self.queued.iter_mut() {
             if let Some(e) = slot.take() {
                 on_event(&e);

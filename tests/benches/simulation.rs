@@ -435,8 +435,8 @@ fn json(timing: &Timing) -> String {
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
     if let Some(i) = args.iter().position(|a| a == "--profile") {
-        // For valgrind --tool=callgrind: `--profile <case name part> <tol> <runs>`
-        // repeats whole 10 s runs of the first matching variant.
+        // For valgrind --tool=callgrind: `--profile <case name part> <tol> <runs> [h]`
+        // repeats 10 s runs of the first matching variant (in steps of h if given).
         let what = args.get(i + 1).map(String::as_str).unwrap_or("opening, constant");
         let tol: f64 = args.get(i + 2).and_then(|a| a.parse().ok()).unwrap_or(1e-6);
         let runs: usize = args.get(i + 3).and_then(|a| a.parse().ok()).unwrap_or(100);
@@ -454,8 +454,13 @@ fn main() {
             return;
         }
         let (name, p) = variants().into_iter().find(|(n, _)| n.contains(what)).expect("no such load case");
+        // An optional communication step: 10 s in calls of that size instead of one.
+        let h: Option<f64> = args.get(i + 4).and_then(|a| a.parse().ok());
         for _ in 0..runs {
-            black_box(whole_run(black_box(p), tol, 10.0));
+            match h {
+                Some(h) => black_box(stepped_run(black_box(p), tol, h)),
+                None => black_box(whole_run(black_box(p), tol, 10.0)),
+            };
         }
         let s = whole_run(p, tol, 10.0);
         println!("{name} at {tol:e}: {} x {} ({:?})", runs, s.method(), s.stats());
