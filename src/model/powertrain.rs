@@ -148,10 +148,24 @@ impl SwitchSet {
         self.items[self.len] = Some(s);
         self.len += 1;
     }
+    pub fn len(&self) -> usize {
+        self.len
+    }
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
     pub fn iter(&self) -> impl Iterator<Item = Switch> + '_ {
         self.items[..self.len].iter().flatten().copied()
     }
 }
+
+/// The log texts of slip-ring branch changes (indexed, so a saved state can name them).
+pub const DRIVE_BRANCH_MESSAGES: [&str; 4] = [
+    "slip-ring resistors all cut out: natural motor curve",
+    "slip-ring: next resistor step",
+    "slip-ring: back to the previous resistor step",
+    "slip-ring: speed below standstill",
+];
 
 /// What a mode change did, for the run's log.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -175,6 +189,8 @@ pub struct Powertrain {
     pub shaft: SpringDamper,
     pub drive: Drive,
     pub brake: BrakeCurve,
+    /// Sliding speeds between which the smoothed brake has torque.
+    pub brake_window: Option<(f64, f64)>,
     /// Torque the held brake can resist before it slips [N.m]: the static
     /// capacity, or the sliding torque at rest if that is larger (else a
     /// "slip" would stop again at once).
@@ -228,6 +244,7 @@ impl Powertrain {
             shaft: SpringDamper { k: p.k, c: p.c },
             drive,
             brake,
+            brake_window: brake.pulse_window(),
             hold_capacity,
             has_supports,
             modes,
@@ -348,12 +365,26 @@ impl Powertrain {
         let sliding_speed = if self.modes.brake == BrakeMode::Backward { -w1 } else { w1 };
         match s {
             Switch::BrakeStops => sliding_speed,
-            Switch::PulseEnds => self.brake.unclipped(sliding_speed),
-            Switch::PulseStarts => -self.brake.unclipped(sliding_speed),
+            Switch::PulseEnds => {
+                let (va, vb) = self.pulse_window();
+                (sliding_speed - va).min(vb - sliding_speed)
+            }
+            Switch::PulseStarts => {
+                let (va, vb) = self.pulse_window();
+                (va - sliding_speed).max(sliding_speed - vb)
+            }
             Switch::HoldExceededForward => self.hold_capacity - (self.motor_torque(y) - self.shaft_torque(y)),
             Switch::HoldExceededBackward => self.hold_capacity + (self.motor_torque(y) - self.shaft_torque(y)),
             Switch::LiftOff => self.load() - self.shaft_torque(y),
-            Switch::Landing => y[PHI2],
+            // Armed only while the deck moves down: right after lift-off phi2
+            // may dip a rounding error below zero with w2 >= 0, which is no landing.
+            Switch::Landing => {
+                if y[W2] < 0.0 || y[PHI2] >= 0.0 {
+                    y[PHI2]
+                } else {
+                    0.0
+                }
+            }
             Switch::DriveBranchUp => {
                 let (_, hi) = self.drive.ring.branch_bounds(self.modes.drive_branch);
                 hi - self.drive.per_unit_speed(w1)
@@ -365,11 +396,18 @@ impl Powertrain {
         }
     }
 
+    /// The smoothed brake's window of positive torque (empty for the others).
+    #[inline]
+    fn pulse_window(&self) -> (f64, f64) {
+        self.brake_window.unwrap_or((f64::INFINITY, f64::NEG_INFINITY))
+    }
+
     /// Start sliding in a direction, on the pulse branch that holds at w1.
     fn enter_sliding(&mut self, forward: bool, y: &State) {
         self.modes.brake = if forward { BrakeMode::Forward } else { BrakeMode::Backward };
         let v = if forward { Self::w1(y) } else { -Self::w1(y) };
-        self.modes.brake_clipped = self.brake.law == BrakeLaw::Smoothed && self.brake.unclipped(v) <= 0.0;
+        let (va, vb) = self.pulse_window();
+        self.modes.brake_clipped = self.brake.law == BrakeLaw::Smoothed && !(v > va && v < vb);
     }
 
     /// Carry out the mode change that switch `s` announces, at the current point.
@@ -414,12 +452,12 @@ impl Powertrain {
                 let next = self.drive.ring.next_branch(self.modes.drive_branch, up);
                 self.modes.drive_branch = next;
                 Transition::DriveBranch {
-                    what: match next {
-                        SlipRingBranch::Natural => "slip-ring resistors all cut out: natural motor curve",
-                        SlipRingBranch::Sawtooth(_) if up => "slip-ring: next resistor step",
-                        SlipRingBranch::Sawtooth(_) => "slip-ring: back to the previous resistor step",
-                        SlipRingBranch::Standstill => "slip-ring: speed below standstill",
-                    },
+                    what: DRIVE_BRANCH_MESSAGES[match next {
+                        SlipRingBranch::Natural => 0,
+                        SlipRingBranch::Sawtooth(_) if up => 1,
+                        SlipRingBranch::Sawtooth(_) => 2,
+                        SlipRingBranch::Standstill => 3,
+                    }],
                 }
             }
         }
