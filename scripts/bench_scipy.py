@@ -82,7 +82,7 @@ def problem(case):
     return f, np.array(case["y0"]), t_end, grid, truth, k, np.array(case["scale"])
 
 
-def scipy_run(prob, method, rtol, timed=False, reps=3):
+def scipy_run(prob, method, rtol, timed=False, reps=5):
     f, y0, t_end, grid, truth, k, scale = prob
 
     def once():
@@ -98,6 +98,7 @@ def scipy_run(prob, method, rtol, timed=False, reps=3):
             once()
             ts.append(time.perf_counter() - t0)
         res["wall_s"] = statistics.median(ts)
+        res["wall_min_s"] = min(ts)
         # Without output points (no dense-output stages): the bare integration.
         ts = []
         for _ in range(reps):
@@ -105,6 +106,7 @@ def scipy_run(prob, method, rtol, timed=False, reps=3):
             bare = solve_ivp(f, (0.0, t_end), y0, method=method, rtol=rtol, atol=rtol * scale)
             ts.append(time.perf_counter() - t0)
         res["wall_bare_s"] = statistics.median(ts)
+        res["wall_bare_min_s"] = min(ts)
         res["nfev_bare"] = int(bare.nfev)
         res["steps"] = int(bare.t.size - 1)
     return res
@@ -154,7 +156,7 @@ def main():
     print("   (bare: the integration alone, ours one advance to t_end, scipy without t_eval)")
     hdr = (f"{'case':<26} {'tol':>6} {'pair':>6} {'our err':>9} {'our rhs':>7} {'our time':>9} {'(bare)':>9} | "
            f"{'scipy':>6} {'rtol':>8} {'err':>9} {'nfev':>7} {'(bare)':>7} {'time':>9} {'(bare)':>9} | "
-           f"{'time ratio':>10} {'(faster)':>9} {'bare':>6} {'rhs ratio':>9}")
+           f"{'time ratio':>10} {'faster':>7} {'(fastest)':>9} {'bare':>6} {'rhs ratio':>9}")
     print(hdr)
     for case in rust["cases"]:
         prob = problem(case)
@@ -167,14 +169,17 @@ def main():
                     continue
                 tr = run["wall_grid_s"] / s["wall_s"]
                 tb = run["wall_s"] / s["wall_bare_s"]
+                tf = run["wall_grid_min_s"] / s["wall_min_s"]
                 rr = run["rhs_evals"] / s["nfev"]
                 rows.append({"case": case["name"], "tol": run["tol"], "ours": run, "scipy_method": m, "scipy": s,
-                             "time_ratio": tr, "time_ratio_bare": tb, "rhs_ratio": rr})
+                             "time_ratio": tr, "time_ratio_fastest": tf, "time_ratio_bare": tb, "rhs_ratio": rr})
                 print(f"{case['name']:<26} {run['tol']:>6.0e} {run['method']:>6} {run['max_err']:>9.2e} "
                       f"{run['rhs_evals']:>7} {fmt_t(run['wall_grid_s']):>9} {fmt_t(run['wall_s']):>9} | {m:>6} {s['rtol']:>8.1e} "
                       f"{s['max_err']:>9.2e} {s['nfev']:>7} {s['nfev_bare']:>7} {fmt_t(s['wall_s']):>9} "
-                      f"{fmt_t(s['wall_bare_s']):>9} | {tr:>10.2e} {f'{1 / tr:.0f}x':>9} {f'{1 / tb:.0f}x':>6} {rr:>9.2f}")
-    print("   time ratio = our time / scipy's (smaller is better for us); rhs ratio = our rhs evals / scipy's nfev")
+                      f"{fmt_t(s['wall_bare_s']):>9} | {tr:>10.2e} {f'{1 / tr:.0f}x':>7} {f'({1 / tf:.0f}x)':>9} {f'{1 / tb:.0f}x':>6} {rr:>9.2f}")
+    print("   time ratio = our time / scipy's (medians; smaller is better for us), faster = its inverse, (fastest) the same")
+    print("   from the fastest repetitions, the least disturbed by other load; bare = the same for the bare integration;")
+    print("   rhs ratio = our rhs evals / scipy's nfev")
     print("   nfev counts scipy's dense-output stages (t_eval); (bare) is the same rtol without output points")
     print()
 

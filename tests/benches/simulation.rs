@@ -370,7 +370,7 @@ fn json(timing: &Timing) -> String {
             let p = c.params;
             let t_end = c.t_end;
             // The same job as scipy's: integrate and deliver Mk on the grid.
-            let wall_grid = median_time(
+            let (wall_grid, wall_grid_min) = median_and_min(
                 || {
                     let mut s = new_sim(black_box(p), tol);
                     for t in grid(t_end) {
@@ -381,10 +381,17 @@ fn json(timing: &Timing) -> String {
                 timing.samples,
                 timing.min_sample,
             );
-            let wall = median_time(|| { black_box(whole_run(black_box(p), tol, t_end)); }, timing.samples, timing.min_sample);
+            let (wall, wall_min) =
+                median_and_min(|| { black_box(whole_run(black_box(p), tol, t_end)); }, timing.samples, timing.min_sample);
             runs.push(format!(
-                "{{\"tol\": {tol:e}, \"method\": \"{method}\", \"max_err\": {err:e}, \"rhs_evals\": {}, \"accepted\": {}, \"rejected\": {}, \"wall_s\": {:e}, \"wall_grid_s\": {:e}}}",
-                st.rhs_evals, st.accepted, st.rejected, wall.as_secs_f64(), wall_grid.as_secs_f64()
+                "{{\"tol\": {tol:e}, \"method\": \"{method}\", \"max_err\": {err:e}, \"rhs_evals\": {}, \"accepted\": {}, \"rejected\": {}, \"wall_s\": {:e}, \"wall_grid_s\": {:e}, \"wall_min_s\": {:e}, \"wall_grid_min_s\": {:e}}}",
+                st.rhs_evals,
+                st.accepted,
+                st.rejected,
+                wall.as_secs_f64(),
+                wall_grid.as_secs_f64(),
+                wall_min.as_secs_f64(),
+                wall_grid_min.as_secs_f64()
             ));
         }
         let mut wp = Vec::new();
