@@ -520,8 +520,17 @@ impl<S: Stepper<N>> Run<S> {
         if switches.is_empty() {
             return (t1, None);
         }
+        // The active switches once, as a plain array: walking the set's
+        // iterator again at every sample cost more than the samples.
+        let mut active = [Switch::BrakeStops; 8];
+        let mut n = 0;
+        for s in switches.iter() {
+            active[n] = s;
+            n += 1;
+        }
+        let active = &active[..n];
         let mut ga = [0.0; 8];
-        for (i, s) in switches.iter().enumerate() {
+        for (i, &s) in active.iter().enumerate() {
             // At the start of a step the state is the exact restart point.
             ga[i] = self.pt.switch_value(s, &self.y);
             if !(ga[i] >= 0.0) {
@@ -535,7 +544,7 @@ impl<S: Stepper<N>> Run<S> {
             let tb = if j == EVENT_SAMPLES { t1 } else { t0 + (t1 - t0) * (j as f64 / EVENT_SAMPLES as f64) };
             let yb = dense.eval(tb);
             let mut first: Option<(f64, Switch)> = None;
-            for (i, s) in switches.iter().enumerate() {
+            for (i, &s) in active.iter().enumerate() {
                 let gb = self.pt.switch_value(s, &yb);
                 if gb < 0.0 {
                     let g = |t: f64| self.pt.switch_value(s, &dense.eval(t));
