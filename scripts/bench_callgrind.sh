@@ -28,3 +28,20 @@ for tol in "${tols[@]}"; do
     printf "%-30s %6s %12d  %s\n" "$c" "$tol" $(( (eleven - one) / 10 )) "$("$bin" --profile "$c" "$tol" 0 | sed 's/^.*: 0 x //')"
   done
 done
+
+# The exported C API (tests/c/bench_dostep.c on the packed FMU's binary), if packed:
+# the default case at 1e-6, 10 s in fmi2DoStep calls of 1 ms and of 1 s.
+fmu=target/fmu/MovableBridgePowertrain.fmu
+if [ -f "$fmu" ] && [ -z "${H:-}" ] && [ $# -eq 0 ]; then
+  dir=$(mktemp -d)
+  python3 -c 'import sys, zipfile; zipfile.ZipFile(sys.argv[1]).extractall(sys.argv[2])' "$fmu" "$dir"
+  guid=$(sed -n 's/.*guid="\([^"]*\)".*/\1/p' "$dir/modelDescription.xml" | head -1)
+  cc -O2 -std=c11 -o "$dir/bench_dostep" tests/c/bench_dostep.c -ldl
+  ccount() { valgrind --tool=callgrind --callgrind-out-file=/dev/null "$dir/bench_dostep" runs \
+    "$dir/binaries/linux64/MovableBridgePowertrain.so" "$guid" "$1" "$2" 2>&1 | awk '/refs:/ { gsub(",", "", $4); print $4 }'; }
+  for h in 0.001 1; do
+    one=$(ccount $h 1); three=$(ccount $h 3)
+    printf "%-30s %6s %12d  10 s in fmi2DoStep calls of h = %s s (C API)\n" "opening, constant" 1e-6 $(( (three - one) / 2 )) $h
+  done
+  rm -rf "$dir"
+fi

@@ -3,6 +3,8 @@
  *
  *   bench_dostep load <binary.so> <guid>
  *       one dlopen + dlsym + fmi2Instantiate in this (fresh) process, in us
+ *   bench_dostep runs <binary.so> <guid> <h> <n>
+ *       n runs of 10 s of the default case in steps of h, for callgrind
  *   bench_dostep step <binary.so> <guid> [reps]
  *       per load case and tolerance: 10 s in fmi2DoStep calls of h = 1 ms
  *       (mean per call, median over reps; then the per-call median, p99 and
@@ -173,7 +175,7 @@ static double median(double *v, int n) {
 
 int main(int argc, char **argv) {
     if (argc < 4) {
-        fprintf(stderr, "usage: %s load|step <binary.so> <guid> [reps]\n", argv[0]);
+        fprintf(stderr, "usage: %s load|step|runs <binary.so> <guid> [reps | h n]\n", argv[0]);
         return 2;
     }
     guid = argv[3];
@@ -188,6 +190,16 @@ int main(int argc, char **argv) {
         }
         free_instance(inst);
         printf("%.1f\n", dt * 1e6);
+        return 0;
+    }
+    if (strcmp(argv[1], "runs") == 0) {
+        /* For valgrind --tool=callgrind: n runs of 10 s of the default case at
+         * tolerance 1e-6 in steps of h (argv[4], argv[5]). */
+        double h = argc > 4 ? atof(argv[4]) : 1e-3;
+        int n = argc > 5 ? atoi(argv[5]) : 1;
+        int steps = (int)(10.0 / h + 0.5);
+        load(argv[2]);
+        for (int r = 0; r < n; r++) run(&cases[0], 1e-6, steps, h, NULL, NULL);
         return 0;
     }
     int reps = argc > 4 ? atoi(argv[4]) : 15;
