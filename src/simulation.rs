@@ -234,12 +234,12 @@ impl Simulation {
     /// Local error target of the stepper, relative to the requested tolerance.
     pub const LOCAL_TOLERANCE_FACTOR: f64 = 0.1;
     /// At and below this relative tolerance the 8th-order pair is used.
-    /// Measured (instructions per 10 s run, 12 load-case variants, `cargo
-    /// bench --bench simulation -- --profile` under callgrind): DOP853 is
-    /// limited by `h_max` down to about 1e-7, so its cost is flat there;
-    /// at 5e-7 it is cheaper than DOPRI5 in 10 of 12 variants (-16 % in sum),
-    /// at 1e-6 the two tie (-4 % in sum, DOPRI5 fewer rhs calls in 11 of 12),
-    /// at 3e-6 DOPRI5 is cheaper in 11 of 12.
+    /// Measured on the 12 load-case variants of `cargo bench --bench
+    /// simulation` (BENCHMARKS.md): DOP853 is limited by `h_max` down to
+    /// about 1e-7, so its cost is flat there. At 5e-7 it is faster than
+    /// DOPRI5 in 10 of 12 (-9 % wall time, -22 % instructions in sum); at
+    /// 1e-6 the two tie (-2 % wall, DOPRI5 fewer rhs calls in 11 of 12); at
+    /// 3e-6 DOPRI5 is faster in 11 of 12 (+22 % wall for DOP853).
     pub const HIGH_ORDER_BELOW: f64 = 5e-7;
 
     /// Validates the parameters and sets up the load case at `start_time`.

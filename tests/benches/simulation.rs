@@ -267,6 +267,15 @@ fn fmt_dur(d: Duration) -> String {
     }
 }
 
+/// Tolerances of table A: 1e-6 and 1e-10, or `BENCH_TOLS="5e-7 1e-6"`.
+fn table_a_tolerances() -> Vec<f64> {
+    std::env::var("BENCH_TOLS")
+        .ok()
+        .map(|v| v.split_whitespace().filter_map(|x| x.parse().ok()).collect::<Vec<f64>>())
+        .filter(|v| !v.is_empty())
+        .unwrap_or_else(|| vec![1e-6, 1e-10])
+}
+
 fn table_a(timing: &Timing) {
     println!("A. Whole 10 s run through the Rust API (Simulation::new + one advance to 10 s), median (fastest) of {} samples", timing.samples);
     println!(
@@ -274,7 +283,7 @@ fn table_a(timing: &Timing) {
         "load case", "tol", "pair", "wall/10 s", "(fastest)", "rhs/s", "steps", "rejected", "ns/rhs"
     );
     for (name, p) in variants() {
-        for tol in [1e-6, 1e-10] {
+        for tol in table_a_tolerances() {
             let s = whole_run(p, tol, 10.0);
             let st = s.stats();
             let (wall, fastest) =
