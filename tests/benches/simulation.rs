@@ -349,7 +349,7 @@ fn table_d() {
         check_replica(&c, 1e-6);
         check_replica(&c, 1e-10);
         println!("  {} (t_end = {:.3} s)", c.name, c.t_end);
-        println!("  {:>8} {:>10} {:>8} {:>10} {:>8}  {}", "tol", "DOPRI5 err", "rhs", "DOP853 err", "rhs", "Simulation picks");
+        println!("  {:>8} {:>10} {:>8} {:>10} {:>8}  Simulation picks", "tol", "DOPRI5 err", "rhs", "DOP853 err", "rhs");
         for tol in sweep() {
             let (e5, s5) = replica_of("DOPRI5", &c, tol);
             let (e8, s8) = replica_of("DOP853", &c, tol);
