@@ -3,7 +3,7 @@
 //! This is the whole surface the FMI layer uses; it knows nothing of FMI.
 
 use crate::model::params::Parameters;
-use crate::model::powertrain::{Loads, Powertrain, State, Switch, Transition, N, THETA};
+use crate::model::powertrain::{Loads, Powertrain, State, Switch, Transition, DTHETA, N, PHI2, THETA, W2};
 use crate::solver::{
     roots::{bracketed_root, root_bracket},
     Dense853, DenseOutput, DenseStep, Dop853, Dopri5, OdeSystem, Stats, StepError, Stepper, Tolerance,
@@ -160,6 +160,18 @@ const EVENT_SAMPLES: usize = 8;
 const STALL_LIMIT: u32 = 64;
 /// Most located extrema of the twist kept per step.
 const MAX_CANDIDATES: usize = 8;
+
+/// The interpolant's mechanical components only (theta, phi2, dtheta, w2),
+/// the work integrals left zero: all that a switching function reads
+/// (`Powertrain::switch_value`'s contract), at half the cost of `eval`.
+#[inline]
+fn mechanical_state<D: DenseOutput<N>>(dense: &D, t: f64) -> State {
+    let mut y = State::zeros();
+    for i in [THETA, PHI2, DTHETA, W2] {
+        y[i] = dense.eval_component(i, t);
+    }
+    y
+}
 
 /// The step under way: its dense output, valid up to `end` (an event, or the
 /// step's end), and the twist extrema inside it, located once.
@@ -542,12 +554,12 @@ impl<S: Stepper<N>> Run<S> {
         let mut ta = t0;
         for j in 1..=EVENT_SAMPLES {
             let tb = if j == EVENT_SAMPLES { t1 } else { t0 + (t1 - t0) * (j as f64 / EVENT_SAMPLES as f64) };
-            let yb = dense.eval(tb);
+            let yb = mechanical_state(dense, tb);
             let mut first: Option<(f64, Switch)> = None;
             for (i, &s) in active.iter().enumerate() {
                 let gb = self.pt.switch_value(s, &yb);
                 if gb < 0.0 {
-                    let g = |t: f64| self.pt.switch_value(s, &dense.eval(t));
+                    let g = |t: f64| self.pt.switch_value(s, &mechanical_state(dense, t));
                     // The end just past the crossing: there the new mode's
                     // switching functions already hold, so it cannot flip back.
                     let root = root_bracket(g, ta, tb, ga[i], gb).hi;

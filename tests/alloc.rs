@@ -207,7 +207,9 @@ fn fmi2_do_step_in_1_ms_steps_does_not_allocate() {
             // A whole importer cycle per step: set inputs, step, read outputs.
             let mut cycle = |i: usize| {
                 assert_eq!(fmi2SetReal(c, real_in.as_ptr(), 2, [0.0, 0.0].as_ptr()), fmi2Status_fmi2OK);
-                assert_eq!(fmi2SetBoolean(c, bool_in.as_ptr(), 1, [0].as_ptr()), fmi2Status_fmi2OK);
+                // The emergency stop halfway: events (stop, brake held) with logging off.
+                let stop = if i >= 2_000 { 1 } else { 0 };
+                assert_eq!(fmi2SetBoolean(c, bool_in.as_ptr(), 1, [stop].as_ptr()), fmi2Status_fmi2OK);
                 let t = i as f64 * h;
                 assert_eq!(fmi2DoStep(c, t, (i + 1) as f64 * h - t, 1), fmi2Status_fmi2OK);
                 assert_eq!(fmi2GetReal(c, real_out.as_ptr(), real_out.len(), reals.as_mut_ptr()), fmi2Status_fmi2OK);
@@ -223,6 +225,7 @@ fn fmi2_do_step_in_1_ms_steps_does_not_allocate() {
             let after = (allocations(), CALLBACK_ALLOCS.load(std::sync::atomic::Ordering::Relaxed));
             assert_eq!(after, before, "allocations (Rust, importer callbacks) in 9995 cycles of 1 ms at {tol:e}");
             assert!(reals[0] > 0.0 && reals[8] > 0.0, "the drive turned and the peak was tracked: {reals:?}");
+            assert_eq!(bools[0], 1, "the emergency stop brought J1 to a hold: events happened");
             fmi2FreeInstance(c);
         }
     }

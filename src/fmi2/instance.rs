@@ -509,7 +509,13 @@ impl Instance {
             return Status::Error;
         };
         sim.set_inputs(run.inputs);
-        let mut on_event = |e: &Event| log.log(Status::Ok, LogCategory::logEvents, &e.to_string());
+        // Format only what will be logged: with logEvents off an event costs
+        // no allocation.
+        let mut on_event = |e: &Event| {
+            if log.is_enabled(LogCategory::logEvents) {
+                log.log(Status::Ok, LogCategory::logEvents, &e.to_string())
+            }
+        };
         match sim.advance(t_end, &mut on_event) {
             Ok(()) => {
                 run.time = t_end;

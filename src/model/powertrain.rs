@@ -359,6 +359,8 @@ impl Powertrain {
     }
 
     /// The value of a switching function; the mode ends where it turns negative.
+    /// It reads only the mechanical components (theta, phi2, dtheta, w2), never
+    /// the work integrals: the event locator evaluates no more than those.
     #[inline]
     pub fn switch_value(&self, s: Switch, y: &State) -> f64 {
         let w1 = Self::w1(y);
