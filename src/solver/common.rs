@@ -184,6 +184,49 @@ impl Controller {
 /// an estimate of |y''|. Costs one rhs evaluation, counted in `stats`.
 /// Never returns NaN, zero or anything above `h_max`.
 #[allow(clippy::too_many_arguments)] // mirrors HINIT's argument list; private
+/// What (re)starting either pair shares: the bounded `h_max`, f(t, y) (one
+/// counted call) and the first trial step, the hint's (bounded, with its
+/// sign) or Hairer's guess for the pair's `order`.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn start<const N: usize>(
+    sys: &impl OdeSystem<N>,
+    tol: &Tolerance<N>,
+    t: f64,
+    y: &SVector<f64, N>,
+    h_max: f64,
+    h_hint: Option<f64>,
+    order: i32,
+    stats: &mut Stats,
+) -> (f64, SVector<f64, N>, f64) {
+    let h_max = sanitize_h_max(h_max);
+    stats.rhs_evals += 1;
+    let f = sys.rhs(t, y);
+    let h = match h_hint.filter(|h| h.is_finite() && *h != 0.0) {
+        Some(hh) => hh.abs().min(h_max).copysign(hh),
+        None => hinit(sys, tol, t, y, &f, order, h_max, stats),
+    };
+    (h_max, f, h)
+}
+
+/// One counted rhs call with the finiteness check every stage needs; a
+/// failure reports `t_step`, the start of the step.
+#[inline(always)]
+pub(crate) fn checked_rhs<const N: usize>(
+    sys: &impl OdeSystem<N>,
+    stats: &mut Stats,
+    t: f64,
+    y: &SVector<f64, N>,
+    t_step: f64,
+) -> Result<SVector<f64, N>, super::StepError> {
+    stats.rhs_evals += 1;
+    let k = sys.rhs(t, y);
+    if all_finite(&k) {
+        Ok(k)
+    } else {
+        Err(super::StepError::NonFinite { t: t_step })
+    }
+}
+
 pub(crate) fn hinit<const N: usize>(
     sys: &impl OdeSystem<N>,
     tol: &Tolerance<N>,

@@ -285,13 +285,7 @@ impl<const N: usize> Dop853<N> {
         stats: Stats,
     ) -> Self {
         let mut stats = stats;
-        let h_max = common::sanitize_h_max(h_max);
-        stats.rhs_evals += 1;
-        let f = sys.rhs(t, &y);
-        let h = match h_hint.filter(|h| h.is_finite() && *h != 0.0) {
-            Some(hh) => hh.abs().min(h_max).copysign(hh),
-            None => common::hinit(sys, &tol, t, &y, &f, 8, h_max, &mut stats),
-        };
+        let (h_max, f, h) = common::start(sys, &tol, t, &y, h_max, h_hint, 8, &mut stats);
         Self {
             tol,
             t,
@@ -312,13 +306,7 @@ impl<const N: usize> Dop853<N> {
         t: f64,
         y: &SVector<f64, N>,
     ) -> Result<SVector<f64, N>, StepError> {
-        self.stats.rhs_evals += 1;
-        let k = sys.rhs(t, y);
-        if common::all_finite(&k) {
-            Ok(k)
-        } else {
-            Err(StepError::NonFinite { t: self.t })
-        }
+        common::checked_rhs(sys, &mut self.stats, t, y, self.t)
     }
 
     /// Advance by one accepted step (rejected trials retried inside); returns it.
