@@ -12,6 +12,9 @@
 //! - [`rules`]: the design-code formulas (NEN 6786 and the damped rules).
 //! - `fmi2`: the C API, state machine, variable table, logging.
 
+// `!(x >= 0.0)` is how this crate says "negative or NaN": on purpose.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 pub mod model;
 pub mod rules;
 pub mod simulation;

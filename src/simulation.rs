@@ -697,10 +697,13 @@ mod snapshot {
             if x.is_finite() { Ok(x) } else { Err(StateError::Corrupt { what }) }
         }
         fn b(&mut self, what: &'static str) -> Result<bool, StateError> {
-            match self.f()? {
-                x if x == 0.0 => Ok(false),
-                x if x == 1.0 => Ok(true),
-                _ => Err(StateError::Corrupt { what }),
+            let x = self.f()?;
+            if x == 0.0 {
+                Ok(false)
+            } else if x == 1.0 {
+                Ok(true)
+            } else {
+                Err(StateError::Corrupt { what })
             }
         }
         fn count(&mut self, max: f64, what: &'static str) -> Result<u64, StateError> {
@@ -931,7 +934,7 @@ mod snapshot {
         if len != bytes.len() as u64 {
             return Err(StateError::BadLength { found: bytes.len(), expected: len.min(usize::MAX as u64) as usize });
         }
-        if (bytes.len() - HEADER) % 8 != 0 {
+        if !(bytes.len() - HEADER).is_multiple_of(8) {
             return Err(StateError::Corrupt { what: "length is not a whole number of words" });
         }
         Ok(Reader { words: bytes[HEADER..].chunks_exact(8) })

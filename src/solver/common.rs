@@ -183,7 +183,6 @@ impl Controller {
 /// step small against y, then balance h^order against the larger of |f| and
 /// an estimate of |y''|. Costs one rhs evaluation, counted in `stats`.
 /// Never returns NaN, zero or anything above `h_max`.
-#[allow(clippy::too_many_arguments)] // mirrors HINIT's argument list; private
 /// What (re)starting either pair shares: the bounded `h_max`, f(t, y) (one
 /// counted call) and the first trial step, the hint's (bounded, with its
 /// sign) or Hairer's guess for the pair's `order`.
@@ -227,6 +226,7 @@ pub(crate) fn checked_rhs<const N: usize>(
     }
 }
 
+#[allow(clippy::too_many_arguments)] // mirrors HINIT's argument list; private
 pub(crate) fn hinit<const N: usize>(
     sys: &impl OdeSystem<N>,
     tol: &Tolerance<N>,
