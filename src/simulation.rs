@@ -3,7 +3,7 @@
 //! This is the whole surface the FMI layer uses; it knows nothing of FMI.
 
 use crate::model::params::Parameters;
-use crate::model::powertrain::{Loads, Powertrain, State, Switch, Transition, N, THETA};
+use crate::model::powertrain::{Loads, Powertrain, State, Switch, Transition, DTHETA, N, PHI2, THETA, W2};
 use crate::solver::{
     roots::{bracketed_root, root_bracket},
     Dense853, DenseOutput, DenseStep, Dop853, Dopri5, OdeSystem, Stats, StepError, Stepper, Tolerance,
@@ -161,6 +161,18 @@ const STALL_LIMIT: u32 = 64;
 /// Most located extrema of the twist kept per step.
 const MAX_CANDIDATES: usize = 8;
 
+/// The interpolant's mechanical components only (theta, phi2, dtheta, w2),
+/// the work integrals left zero: all that a switching function reads
+/// (`Powertrain::switch_value`'s contract), at half the cost of `eval`.
+#[inline]
+fn mechanical_state<D: DenseOutput<N>>(dense: &D, t: f64) -> State {
+    let mut y = State::zeros();
+    for i in [THETA, PHI2, DTHETA, W2] {
+        y[i] = dense.eval_component(i, t);
+    }
+    y
+}
+
 /// The step under way: its dense output, valid up to `end` (an event, or the
 /// step's end), and the twist extrema inside it, located once.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -234,7 +246,13 @@ impl Simulation {
     /// Local error target of the stepper, relative to the requested tolerance.
     pub const LOCAL_TOLERANCE_FACTOR: f64 = 0.1;
     /// At and below this relative tolerance the 8th-order pair is used.
-    pub const HIGH_ORDER_BELOW: f64 = 1e-7;
+    /// Measured on the 12 load-case variants of `cargo bench --bench
+    /// simulation` (BENCHMARKS.md): DOP853 is limited by `h_max` down to
+    /// about 1e-7, so its cost is flat there. At 5e-7 it is faster than
+    /// DOPRI5 in 10 of 12 (-9 % wall time, -22 % instructions in sum); at
+    /// 1e-6 the two tie (-2 % wall, DOPRI5 fewer rhs calls in 11 of 12); at
+    /// 3e-6 DOPRI5 is faster in 11 of 12 (+22 % wall for DOP853).
+    pub const HIGH_ORDER_BELOW: f64 = 5e-7;
 
     /// Validates the parameters and sets up the load case at `start_time`.
     pub fn new(
@@ -343,7 +361,9 @@ impl<S: Stepper<N>> Run<S> {
         // At most an eighth of the natural period per step: the switching
         // functions and the twist extrema are sampled inside each step.
         let h_max = std::f64::consts::TAU / d.omega / 8.0;
-        let stepper = S::restart(tol, &ModeRhs(&pt), start_time, y, h_max, None, Stats::default());
+        // Started once, by settle_and_restart below, when the modes due at
+        // t0 are known: starting here too would cost two rhs calls for nothing.
+        let stepper = S::unstarted(tol, start_time, y, h_max);
         let mut run = Run {
             params,
             pt,
@@ -376,6 +396,14 @@ impl<S: Stepper<N>> Run<S> {
     }
 
     fn flush_queue(&mut self, on_event: &mut dyn FnMut(&Event)) {
+        // `queue` fills the first free slot and this empties them all, so the
+        // events are a prefix: an empty first slot means nothing to report.
+        // (Every `advance` calls this; walking all slots was a third of the
+        // cost of a communication step inside an integration step.)
+        if self.queued[0].is_none() {
+            debug_assert!(self.queued.iter().all(Option::is_none));
+            return;
+        }
         for slot in self.queued.iter_mut() {
             if let Some(e) = slot.take() {
                 on_event(&e);
@@ -461,35 +489,36 @@ impl<S: Stepper<N>> Run<S> {
             return Err(SimError::NonFinite { t: self.t });
         }
         let mut steps = 0u64;
+        let k = self.pt.shaft.k;
         let mut stalled = 0u32;
         while t_end > self.t {
-            let seg = match self.seg {
-                Some(seg) => seg,
-                None => {
-                    steps += 1;
-                    if steps > STEP_BUDGET {
-                        return Err(SimError::StepBudget { t: self.t, steps: STEP_BUDGET });
-                    }
-                    self.take_step()?;
-                    continue;
+            // The step under way is read in place: it is several hundred
+            // bytes, and copying it out cost more than the peak search.
+            let Some(seg) = self.seg.as_ref() else {
+                steps += 1;
+                if steps > STEP_BUDGET {
+                    return Err(SimError::StepBudget { t: self.t, steps: STEP_BUDGET });
                 }
+                self.take_step()?;
+                continue;
             };
             if t_end < seg.end {
                 let y = seg.dense.eval(t_end);
-                self.commit(&seg, t_end, &y);
+                Self::commit(&mut self.peak, &mut self.peak_time, k, self.t, seg, t_end, &y);
                 self.t = t_end;
                 self.y = y;
                 break;
             }
-            let y = if seg.pending.is_none() && seg.end == self.stepper.t() { self.stepper.y() } else { seg.dense.eval(seg.end) };
-            self.commit(&seg, seg.end, &y);
-            self.t = seg.end;
+            let (end, pending, start) = (seg.end, seg.pending, seg.dense.t0());
+            let y = if pending.is_none() && end == self.stepper.t() { self.stepper.y() } else { seg.dense.eval(end) };
+            Self::commit(&mut self.peak, &mut self.peak_time, k, self.t, seg, end, &y);
+            self.t = end;
             self.y = y;
             self.seg = None;
-            if let Some(s) = seg.pending {
+            if let Some(s) = pending {
                 // Events that keep the clock still: a model that cannot leave
                 // this point (Zeno) must stop with a clear error, not spin.
-                stalled = if seg.end <= seg.dense.t0() { stalled + 1 } else { 0 };
+                stalled = if end <= start { stalled + 1 } else { 0 };
                 if stalled > STALL_LIMIT {
                     self.flush_queue(on_event);
                     return Err(SimError::Chattering { t: self.t });
@@ -510,9 +539,9 @@ impl<S: Stepper<N>> Run<S> {
             Err(StepError::NonFinite { .. }) => return Err(SimError::NonFinite { t: self.t }),
         };
         let (end, pending) = self.locate_event(&dense);
-        let mut seg = Segment { dense, end, pending, candidates: [(0.0, 0.0); MAX_CANDIDATES], n_candidates: 0 };
-        Self::locate_twist_extrema(self.pt.shaft.k, &mut seg);
-        self.seg = Some(seg);
+        let k = self.pt.shaft.k;
+        let seg = self.seg.insert(Segment { dense, end, pending, candidates: [(0.0, 0.0); MAX_CANDIDATES], n_candidates: 0 });
+        Self::locate_twist_extrema(k, seg);
         Ok(())
     }
 
@@ -525,8 +554,17 @@ impl<S: Stepper<N>> Run<S> {
         if switches.is_empty() {
             return (t1, None);
         }
+        // The active switches once, as a plain array: walking the set's
+        // iterator again at every sample cost more than the samples.
+        let mut active = [Switch::BrakeStops; 8];
+        let mut n = 0;
+        for s in switches.iter() {
+            active[n] = s;
+            n += 1;
+        }
+        let active = &active[..n];
         let mut ga = [0.0; 8];
-        for (i, s) in switches.iter().enumerate() {
+        for (i, &s) in active.iter().enumerate() {
             // At the start of a step the state is the exact restart point.
             ga[i] = self.pt.switch_value(s, &self.y);
             if !(ga[i] >= 0.0) {
@@ -538,12 +576,12 @@ impl<S: Stepper<N>> Run<S> {
         let mut ta = t0;
         for j in 1..=EVENT_SAMPLES {
             let tb = if j == EVENT_SAMPLES { t1 } else { t0 + (t1 - t0) * (j as f64 / EVENT_SAMPLES as f64) };
-            let yb = dense.eval(tb);
+            let yb = mechanical_state(dense, tb);
             let mut first: Option<(f64, Switch)> = None;
-            for (i, s) in switches.iter().enumerate() {
+            for (i, &s) in active.iter().enumerate() {
                 let gb = self.pt.switch_value(s, &yb);
                 if gb < 0.0 {
-                    let g = |t: f64| self.pt.switch_value(s, &dense.eval(t));
+                    let g = |t: f64| self.pt.switch_value(s, &mechanical_state(dense, t));
                     let (mut t_pos, mut g_pos) = (ta, ga[i]);
                     if ta == t0 && g_pos == 0.0 {
                         // The switch starts on its boundary: the step restarts
@@ -584,7 +622,7 @@ impl<S: Stepper<N>> Run<S> {
     /// Where the twist has an extremum inside the segment: roots of the slope
     /// of its own interpolant, so that no sample between them can exceed it.
     fn locate_twist_extrema(k: f64, seg: &mut Segment<S::Dense>) {
-        let d = seg.dense;
+        let d = &seg.dense;
         let (t0, end) = (d.t0(), seg.end);
         let slope = |t: f64| d.eval_derivative_component(THETA, t);
         let (mut ta, mut da) = (t0, slope(t0));
@@ -604,18 +642,27 @@ impl<S: Stepper<N>> Run<S> {
         }
     }
 
-    /// Fold the segment's extrema up to `t_c`, and the value at `t_c`, into the peak.
-    fn commit(&mut self, seg: &Segment<S::Dense>, t_c: f64, y_c: &State) {
+    /// Fold the segment's extrema in `(t_from, t_c]`, and the value at `t_c`,
+    /// into the peak. On the run's fields, so that the segment stays borrowed.
+    fn commit(
+        peak: &mut f64,
+        peak_time: &mut f64,
+        k: f64,
+        t_from: f64,
+        seg: &Segment<S::Dense>,
+        t_c: f64,
+        y_c: &State,
+    ) {
         for &(t, v) in &seg.candidates[..seg.n_candidates] {
-            if t > self.t && t <= t_c && v > self.peak {
-                self.peak = v;
-                self.peak_time = t;
+            if t > t_from && t <= t_c && v > *peak {
+                *peak = v;
+                *peak_time = t;
             }
         }
-        let v = (self.pt.shaft.k * y_c[THETA]).abs();
-        if v > self.peak {
-            self.peak = v;
-            self.peak_time = t_c;
+        let v = (k * y_c[THETA]).abs();
+        if v > *peak {
+            *peak = v;
+            *peak_time = t_c;
         }
     }
 
@@ -692,10 +739,13 @@ mod snapshot {
             if x.is_finite() { Ok(x) } else { Err(StateError::Corrupt { what }) }
         }
         fn b(&mut self, what: &'static str) -> Result<bool, StateError> {
-            match self.f()? {
-                x if x == 0.0 => Ok(false),
-                x if x == 1.0 => Ok(true),
-                _ => Err(StateError::Corrupt { what }),
+            let x = self.f()?;
+            if x == 0.0 {
+                Ok(false)
+            } else if x == 1.0 {
+                Ok(true)
+            } else {
+                Err(StateError::Corrupt { what })
             }
         }
         fn count(&mut self, max: f64, what: &'static str) -> Result<u64, StateError> {
@@ -926,7 +976,7 @@ mod snapshot {
         if len != bytes.len() as u64 {
             return Err(StateError::BadLength { found: bytes.len(), expected: len.min(usize::MAX as u64) as usize });
         }
-        if (bytes.len() - HEADER) % 8 != 0 {
+        if !(bytes.len() - HEADER).is_multiple_of(8) {
             return Err(StateError::Corrupt { what: "length is not a whole number of words" });
         }
         Ok(Reader { words: bytes[HEADER..].chunks_exact(8) })

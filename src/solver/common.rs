@@ -46,7 +46,13 @@ pub(crate) fn lin_comb<const N: usize, const M: usize>(
 
 #[inline(always)]
 pub(crate) fn all_finite<const N: usize>(v: &SVector<f64, N>) -> bool {
-    v.iter().all(|x| x.is_finite())
+    // No early exit: the common all-finite case is then a few vector
+    // compares instead of one branch per component (hot: every stage).
+    let mut ok = true;
+    for i in 0..N {
+        ok &= v[i].is_finite();
+    }
+    ok
 }
 
 /// Below this |h| the step no longer changes t by more than a few ulps, so
@@ -177,6 +183,49 @@ impl Controller {
 /// step small against y, then balance h^order against the larger of |f| and
 /// an estimate of |y''|. Costs one rhs evaluation, counted in `stats`.
 /// Never returns NaN, zero or anything above `h_max`.
+/// What (re)starting either pair shares: the bounded `h_max`, f(t, y) (one
+/// counted call) and the first trial step, the hint's (bounded, with its
+/// sign) or Hairer's guess for the pair's `order`.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn start<const N: usize>(
+    sys: &impl OdeSystem<N>,
+    tol: &Tolerance<N>,
+    t: f64,
+    y: &SVector<f64, N>,
+    h_max: f64,
+    h_hint: Option<f64>,
+    order: i32,
+    stats: &mut Stats,
+) -> (f64, SVector<f64, N>, f64) {
+    let h_max = sanitize_h_max(h_max);
+    stats.rhs_evals += 1;
+    let f = sys.rhs(t, y);
+    let h = match h_hint.filter(|h| h.is_finite() && *h != 0.0) {
+        Some(hh) => hh.abs().min(h_max).copysign(hh),
+        None => hinit(sys, tol, t, y, &f, order, h_max, stats),
+    };
+    (h_max, f, h)
+}
+
+/// One counted rhs call with the finiteness check every stage needs; a
+/// failure reports `t_step`, the start of the step.
+#[inline(always)]
+pub(crate) fn checked_rhs<const N: usize>(
+    sys: &impl OdeSystem<N>,
+    stats: &mut Stats,
+    t: f64,
+    y: &SVector<f64, N>,
+    t_step: f64,
+) -> Result<SVector<f64, N>, super::StepError> {
+    stats.rhs_evals += 1;
+    let k = sys.rhs(t, y);
+    if all_finite(&k) {
+        Ok(k)
+    } else {
+        Err(super::StepError::NonFinite { t: t_step })
+    }
+}
+
 #[allow(clippy::too_many_arguments)] // mirrors HINIT's argument list; private
 pub(crate) fn hinit<const N: usize>(
     sys: &impl OdeSystem<N>,
