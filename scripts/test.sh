@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # All tests: the Rust suite (physics, stepper, FMI layer, importer tests via
-# the `fmi` crate) and the Python suite that drives the packed FMU via FMPy.
+# the `fmi` crate, reliability and fuzzing), the Python suite that drives the
+# packed FMU via FMPy, and the leak check of the packed FMU under valgrind.
 # Installs what it needs first; exits non-zero on any failure.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -11,3 +12,5 @@ echo "== cargo test"
 cargo test --locked --workspace --release
 echo "== pytest (FMPy against target/fmu/MovableBridgePowertrain.fmu)"
 .venv/bin/python -m pytest -q tests/python
+echo "== valgrind memcheck: 100 life cycles of the packed FMU (tests/c/leak_harness.c)"
+bash scripts/leak_check.sh 2>&1 | tail -n 3
