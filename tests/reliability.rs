@@ -2420,3 +2420,47 @@ fn random_call_sequences_never_crash_always_answer_and_always_free() {
         panic!("{e}");
     }
 }
+
+// ---------------------------------------------------------------------------
+// 5. Panics: every export runs its body inside a panic guard
+// ---------------------------------------------------------------------------
+
+/// No panic can be provoked through the C API (the fuzzer above found none,
+/// and the FMI layer has no test-only hook), so this checks the source: every
+/// `#[no_mangle]` function of src/fmi2/api.rs either runs through `guarded`
+/// (directly or through its get/set/string helpers, which do) or its own
+/// `catch_unwind`, except the two that only return a static string. The unit
+/// test `a_panic_is_caught_and_leaves_only_free` in api.rs checks what a
+/// caught panic leaves (fmi2Fatal to everything but freeing).
+#[test]
+fn every_exported_function_is_guarded_against_panics() {
+    let src = include_str!("../src/fmi2/api.rs");
+    let helpers = ["guarded(", "catch_unwind(", "get_values(", "set_values(", "string_values("];
+    let mut names = Vec::new();
+    for item in src.split("#[no_mangle]").skip(1) {
+        let sig = item.find("fn ").expect("an exported fn");
+        let name: String = item[sig + 3..].chars().take_while(|c| c.is_alphanumeric() || *c == '_').collect();
+        // The body: up to the next top-level item.
+        let body = &item[..item.find("\n}\n").unwrap_or(item.len())];
+        if ["fmi2GetTypesPlatform", "fmi2GetVersion"].contains(&name.as_str()) {
+            assert!(body.contains(".as_ptr()") && !body.contains("unsafe"), "{name} returns a static string only");
+        } else {
+            assert!(helpers.iter().any(|h| body.contains(h)), "{name} is not guarded against panics:\n{body}");
+        }
+        names.push(name);
+    }
+    // All the functions of FMI 2.0 Co-Simulation (and the common API) are there.
+    for f in [
+        "fmi2Instantiate", "fmi2FreeInstance", "fmi2SetupExperiment", "fmi2EnterInitializationMode",
+        "fmi2ExitInitializationMode", "fmi2Terminate", "fmi2Reset", "fmi2GetReal", "fmi2GetInteger",
+        "fmi2GetBoolean", "fmi2GetString", "fmi2SetReal", "fmi2SetInteger", "fmi2SetBoolean", "fmi2SetString",
+        "fmi2GetFMUstate", "fmi2SetFMUstate", "fmi2FreeFMUstate", "fmi2SerializedFMUstateSize",
+        "fmi2SerializeFMUstate", "fmi2DeSerializeFMUstate", "fmi2GetDirectionalDerivative",
+        "fmi2SetRealInputDerivatives", "fmi2GetRealOutputDerivatives", "fmi2DoStep", "fmi2CancelStep",
+        "fmi2GetStatus", "fmi2GetRealStatus", "fmi2GetIntegerStatus", "fmi2GetBooleanStatus",
+        "fmi2GetStringStatus", "fmi2SetDebugLogging", "fmi2GetTypesPlatform", "fmi2GetVersion",
+    ] {
+        assert!(names.iter().any(|n| n == f), "{f} is not exported");
+    }
+    assert_eq!(names.len(), 34, "{names:?}");
+}
