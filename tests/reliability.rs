@@ -1768,7 +1768,9 @@ fn a_huge_step_completes_or_is_refused_clearly_within_bounded_time() {
         let took = start.elapsed();
         let m = f.take_messages();
         eprintln!("doStep(0, {h:e}) at tol {tol:?}: status {s} after {took:.2?}; {:?}", m.last().map(|m| &m.text));
-        assert!(took < Duration::from_secs(30), "{took:?}");
+        // Release mode (the test command): ~1 s. Unoptimised builds are ~50 times slower.
+        let bound = Duration::from_secs(if cfg!(debug_assertions) { 600 } else { 30 });
+        assert!(took < bound, "{took:?}");
         match s {
             capi::OK => assert_eq!(f.last_time(), h),
             capi::DISCARD | ERROR => {
