@@ -1904,24 +1904,34 @@ fn deserialize_with_size_zero_null_or_huge_is_refused() {
     assert_eq!(capi::errors(&m).len(), 7, "each refusal logged: {m:?}");
 }
 
-/// A state carries its own parameters (FMI: the complete FMU state), so a
-/// whole state of an instance with k = 3 is restored as that run, k and
-/// all, and continues exactly as the original would. What must be refused
-/// is a state whose simulation was made with other parameters than the
-/// state's own parameter section: a spliced state, re-sealed past the checksum.
+/// A state carries its own parameters (FMI: the complete FMU state). Into an
+/// initialised instance, whose parameters are fixed, a state of another
+/// parameter set is refused (issue 5): it cannot be this run's
+/// continuation. Into a fresh instance it restores that run, k and all, and
+/// continues exactly as the original would. A state whose simulation was
+/// made with other parameters than its own parameter section (spliced,
+/// re-sealed past the checksum) is refused everywhere.
 #[test]
-fn a_state_from_another_parameterisation_restores_that_run_and_a_spliced_one_is_refused() {
+fn a_state_from_another_parameterisation_is_refused_once_initialised_and_a_spliced_one_always() {
     let other = Fmu::new();
     assert_eq!(other.set_real("k", 3.0), OK);
     other.init(Some(1e-8));
     assert_eq!(other.step(0.0, 1.234), OK);
     let theirs = other.state_bytes();
     let (mine, ours) = running_instance();
-    assert_eq!(mine.restore_bytes(theirs.as_ptr(), theirs.len()), OK);
-    assert_eq!(mine.real("k"), 3.0, "the state's parameters come with it");
-    assert_eq!(mine.step(1.234, 1.0), OK);
+    let before = mine.outputs();
+    mine.take_messages();
+    assert_eq!(mine.restore_bytes(theirs.as_ptr(), theirs.len()), ERROR);
+    let m = mine.take_messages();
+    assert!(m.len() == 1 && m[0].text.contains("k = 3") && m[0].text.contains("k = 2.5"), "names k and both values: {m:?}");
+    assert_eq!(mine.real("k"), 2.5, "nothing changed");
+    assert_eq!(mine.outputs(), before, "nothing changed");
+    let fresh = Fmu::new();
+    assert_eq!(fresh.restore_bytes(theirs.as_ptr(), theirs.len()), OK, "a fresh instance takes the complete state");
+    assert_eq!(fresh.real("k"), 3.0, "the state's parameters come with it");
+    assert_eq!(fresh.step(1.234, 1.0), OK);
     assert_eq!(other.step(1.234, 1.0), OK);
-    assert_eq!(mine.outputs(), other.outputs(), "the restored run goes on as the original");
+    assert_eq!(fresh.outputs(), other.outputs(), "the restored run goes on as the original");
     // Spliced: our parameter section with their simulation. Both states
     // have the same layout; the parameter section precedes the simulation.
     assert_eq!(ours.len(), theirs.len());

@@ -456,16 +456,35 @@ pub unsafe extern "C" fn fmi2GetFMUstate(c: fmi2Component, FMUstate: *mut fmi2FM
     unsafe { guarded(c, F, body) }
 }
 
+/// Once initialised, an instance's parameters are fixed: a state computed
+/// with other parameters is not its continuation, and is refused with the
+/// first parameter that differs. (Before, restoring a complete state,
+/// parameters included, is what FMI 2.0 means by it.)
+fn foreign_parameters(inst: &Instance, state: &super::instance::Run) -> Option<String> {
+    inst.run.sim.as_ref()?;
+    let (mine, theirs) = (inst.run.params.named_values(), state.params.named_values());
+    let (name, here, there) = mine.iter().zip(theirs.iter()).find_map(|(&(name, a), &(_, b))| {
+        (a.to_bits() != b.to_bits()).then_some((name, a, b))
+    })?;
+    Some(format!(
+        "the state was saved with {name} = {there}, this instance runs with {name} = {here}: \
+         a state from another parameter set is refused once the instance is initialised"
+    ))
+}
+
 #[no_mangle]
 pub unsafe extern "C" fn fmi2SetFMUstate(c: fmi2Component, FMUstate: fmi2FMUstate) -> fmi2Status {
     const F: Function = Function::SetFMUstate;
     let body = |inst: &mut Instance| {
         // SAFETY: by the contract NULL or a live state of this FMU.
         match unsafe { state_box(FMUstate) } {
-            Some(b) => {
-                inst.restore(&b.run);
-                Status::Ok
-            }
+            Some(b) => match foreign_parameters(inst, &b.run) {
+                Some(why) => inst.error(F, why),
+                None => {
+                    inst.restore(&b.run);
+                    Status::Ok
+                }
+            },
             None => inst.error(F, "FMUstate is NULL or not a state of this FMU"),
         }
     };
@@ -561,6 +580,9 @@ pub unsafe extern "C" fn fmi2DeSerializeFMUstate(
             Ok(run) => run,
             Err(e) => return inst.error(F, format!("state refused: {e}")),
         };
+        if let Some(why) = foreign_parameters(inst, &run) {
+            return inst.error(F, why);
+        }
         // SAFETY: non-NULL and aligned; by the contract a writable pointer.
         let slot = unsafe { &mut *FMUstate };
         if slot.is_null() {

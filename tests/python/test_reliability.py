@@ -189,3 +189,28 @@ def test_non_finite_inputs_are_refused_and_change_nothing(model_description, unz
                 assert len(inst.errors()) == 1 and name in inst.errors()[0][2], inst.messages
         assert inst.fmu.getReal(outputs) == before
         inst.fmu.doStep(0.5, 0.5)
+
+
+def initialised(md, unzipdir, **params):
+    inst = Instance(md, unzipdir)
+    for name, value in params.items():
+        assert inst.set(name, value) == 0
+    inst.fmu.setupExperiment()
+    inst.fmu.enterInitializationMode()
+    inst.fmu.exitInitializationMode()
+    inst.fmu.doStep(0.0, 0.5)
+    return inst
+
+
+def test_a_state_from_another_parameter_set_is_refused_once_initialised(model_description, unzipdir):
+    with initialised(model_description, unzipdir, k=3.0) as other, initialised(model_description, unzipdir) as inst:
+        foreign = other.fmu.serializeFMUstate(other.fmu.getFMUstate())
+        own = inst.fmu.serializeFMUstate(inst.fmu.getFMUstate())
+        before = inst.fmu.getReal([inst.vars["springTorque"].valueReference])
+        assert inst.call(inst.fmu.deSerializeFMUstate, foreign) == ERROR
+        (status, category, text), = inst.errors()
+        assert "k = 3" in text and "k = 2.5" in text, text
+        assert inst.fmu.getReal([inst.vars["springTorque"].valueReference]) == before, "nothing changed"
+        # Its own state still restores, and the run goes on.
+        inst.fmu.setFMUstate(inst.fmu.deSerializeFMUstate(own))
+        inst.fmu.doStep(0.5, 0.5)
