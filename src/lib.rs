@@ -20,7 +20,7 @@ pub mod rules;
 pub mod simulation;
 pub mod solver;
 
-mod fmi2;
+pub mod fmi2;
 
 pub use model::params::{BrakeLaw, Direction, DriveLaw, LoadCase, Parameters, ParamError};
 pub use simulation::{Event, Inputs, Outputs, SimError, Simulation};

@@ -125,31 +125,11 @@ fn the_counter_sees_allocations() {
     assert!(allocations() > before, "the counting allocator is in place");
 }
 
-/// The exported C API, linked from the rlib (the `#[no_mangle]` functions of
-/// `src/fmi2/api.rs`), so that this binary's counting allocator sees every
-/// allocation the FMU makes.
+/// The exported C API, called from the rlib (the `#[no_mangle]` functions of
+/// `src/fmi2/api.rs`, type-checked), so that this binary's counting
+/// allocator sees every allocation the FMU makes.
 mod c_api {
-    use fmi_sys::fmi2::*;
-    extern "C" {
-        pub fn fmi2Instantiate(
-            name: fmi2String,
-            ty: fmi2Type,
-            guid: fmi2String,
-            resources: fmi2String,
-            functions: *const fmi2CallbackFunctions,
-            visible: fmi2Boolean,
-            logging_on: fmi2Boolean,
-        ) -> fmi2Component;
-        pub fn fmi2FreeInstance(c: fmi2Component);
-        pub fn fmi2SetupExperiment(c: fmi2Component, tol_defined: fmi2Boolean, tol: f64, start: f64, stop_defined: fmi2Boolean, stop: f64) -> fmi2Status;
-        pub fn fmi2EnterInitializationMode(c: fmi2Component) -> fmi2Status;
-        pub fn fmi2ExitInitializationMode(c: fmi2Component) -> fmi2Status;
-        pub fn fmi2DoStep(c: fmi2Component, t: f64, h: f64, no_set_prior: fmi2Boolean) -> fmi2Status;
-        pub fn fmi2GetReal(c: fmi2Component, vr: *const fmi2ValueReference, n: usize, v: *mut f64) -> fmi2Status;
-        pub fn fmi2SetReal(c: fmi2Component, vr: *const fmi2ValueReference, n: usize, v: *const f64) -> fmi2Status;
-        pub fn fmi2GetBoolean(c: fmi2Component, vr: *const fmi2ValueReference, n: usize, v: *mut fmi2Boolean) -> fmi2Status;
-        pub fn fmi2SetBoolean(c: fmi2Component, vr: *const fmi2ValueReference, n: usize, v: *const fmi2Boolean) -> fmi2Status;
-    }
+    pub use movable_bridge_powertrain::fmi2::api::*;
 }
 
 /// The importer's memory callbacks count too (the FMU announces that it

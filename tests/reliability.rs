@@ -830,58 +830,7 @@ mod capi {
     use std::ptr;
     use std::sync::{Mutex, OnceLock};
 
-    extern "C" {
-        pub fn fmi2GetTypesPlatform() -> *const c_char;
-        pub fn fmi2GetVersion() -> *const c_char;
-        pub fn fmi2SetDebugLogging(c: fmi2Component, on: fmi2Boolean, n: usize, categories: *const fmi2String) -> fmi2Status;
-        pub fn fmi2Instantiate(
-            name: fmi2String,
-            ty: fmi2Type,
-            guid: fmi2String,
-            resources: fmi2String,
-            functions: *const fmi2CallbackFunctions,
-            visible: fmi2Boolean,
-            logging_on: fmi2Boolean,
-        ) -> fmi2Component;
-        pub fn fmi2FreeInstance(c: fmi2Component);
-        pub fn fmi2SetupExperiment(c: fmi2Component, tol_defined: fmi2Boolean, tol: fmi2Real, start: fmi2Real, stop_defined: fmi2Boolean, stop: fmi2Real) -> fmi2Status;
-        pub fn fmi2EnterInitializationMode(c: fmi2Component) -> fmi2Status;
-        pub fn fmi2ExitInitializationMode(c: fmi2Component) -> fmi2Status;
-        pub fn fmi2Terminate(c: fmi2Component) -> fmi2Status;
-        pub fn fmi2Reset(c: fmi2Component) -> fmi2Status;
-        pub fn fmi2GetReal(c: fmi2Component, vr: *const fmi2ValueReference, n: usize, v: *mut fmi2Real) -> fmi2Status;
-        pub fn fmi2GetInteger(c: fmi2Component, vr: *const fmi2ValueReference, n: usize, v: *mut fmi2Integer) -> fmi2Status;
-        pub fn fmi2GetBoolean(c: fmi2Component, vr: *const fmi2ValueReference, n: usize, v: *mut fmi2Boolean) -> fmi2Status;
-        pub fn fmi2GetString(c: fmi2Component, vr: *const fmi2ValueReference, n: usize, v: *mut fmi2String) -> fmi2Status;
-        pub fn fmi2SetReal(c: fmi2Component, vr: *const fmi2ValueReference, n: usize, v: *const fmi2Real) -> fmi2Status;
-        pub fn fmi2SetInteger(c: fmi2Component, vr: *const fmi2ValueReference, n: usize, v: *const fmi2Integer) -> fmi2Status;
-        pub fn fmi2SetBoolean(c: fmi2Component, vr: *const fmi2ValueReference, n: usize, v: *const fmi2Boolean) -> fmi2Status;
-        pub fn fmi2SetString(c: fmi2Component, vr: *const fmi2ValueReference, n: usize, v: *const fmi2String) -> fmi2Status;
-        pub fn fmi2GetFMUstate(c: fmi2Component, s: *mut fmi2FMUstate) -> fmi2Status;
-        pub fn fmi2SetFMUstate(c: fmi2Component, s: fmi2FMUstate) -> fmi2Status;
-        pub fn fmi2FreeFMUstate(c: fmi2Component, s: *mut fmi2FMUstate) -> fmi2Status;
-        pub fn fmi2SerializedFMUstateSize(c: fmi2Component, s: fmi2FMUstate, size: *mut usize) -> fmi2Status;
-        pub fn fmi2SerializeFMUstate(c: fmi2Component, s: fmi2FMUstate, bytes: *mut fmi2Byte, size: usize) -> fmi2Status;
-        pub fn fmi2DeSerializeFMUstate(c: fmi2Component, bytes: *const fmi2Byte, size: usize, s: *mut fmi2FMUstate) -> fmi2Status;
-        pub fn fmi2GetDirectionalDerivative(
-            c: fmi2Component,
-            unknown: *const fmi2ValueReference,
-            n_unknown: usize,
-            known: *const fmi2ValueReference,
-            n_known: usize,
-            dv_known: *const fmi2Real,
-            dv_unknown: *mut fmi2Real,
-        ) -> fmi2Status;
-        pub fn fmi2SetRealInputDerivatives(c: fmi2Component, vr: *const fmi2ValueReference, n: usize, order: *const fmi2Integer, v: *const fmi2Real) -> fmi2Status;
-        pub fn fmi2GetRealOutputDerivatives(c: fmi2Component, vr: *const fmi2ValueReference, n: usize, order: *const fmi2Integer, v: *mut fmi2Real) -> fmi2Status;
-        pub fn fmi2DoStep(c: fmi2Component, ccp: fmi2Real, h: fmi2Real, no_set_prior: fmi2Boolean) -> fmi2Status;
-        pub fn fmi2CancelStep(c: fmi2Component) -> fmi2Status;
-        pub fn fmi2GetStatus(c: fmi2Component, kind: fmi2StatusKind, v: *mut fmi2Status) -> fmi2Status;
-        pub fn fmi2GetRealStatus(c: fmi2Component, kind: fmi2StatusKind, v: *mut fmi2Real) -> fmi2Status;
-        pub fn fmi2GetIntegerStatus(c: fmi2Component, kind: fmi2StatusKind, v: *mut fmi2Integer) -> fmi2Status;
-        pub fn fmi2GetBooleanStatus(c: fmi2Component, kind: fmi2StatusKind, v: *mut fmi2Boolean) -> fmi2Status;
-        pub fn fmi2GetStringStatus(c: fmi2Component, kind: fmi2StatusKind, v: *mut fmi2String) -> fmi2Status;
-    }
+    pub use movable_bridge_powertrain::fmi2::api::*;
 
     // These declarations against the function types of the FMI headers: a
     // mismatch is a compile error here, not a wrong call.
@@ -1847,7 +1796,7 @@ fn serialized_state_round_trips_and_refuses_every_corruption() {
     for _ in 0..3000 {
         let n = (xorshift(&mut x) % 2048) as usize;
         let mut b: Vec<u8> = (0..n).map(|_| xorshift(&mut x) as u8).collect();
-        if n >= 20 && xorshift(&mut x) % 2 == 0 {
+        if n >= 20 && xorshift(&mut x).is_multiple_of(2) {
             b[..20].copy_from_slice(&good[..20]);
             b[12..20].copy_from_slice(&(n as u64).to_le_bytes());
         }
@@ -2032,7 +1981,7 @@ fn threaded_case(n: usize) -> Vec<Vec<u64>> {
     let (load_case, drive) = [(1, 1), (1, 2), (1, 3), (2, 1), (2, 2), (3, 1), (1, 4), (3, 3)][n];
     assert_eq!(f.set_integer("loadCase", load_case), OK);
     assert_eq!(f.set_integer("drive", drive), OK);
-    assert_eq!(f.set_boolean("preloaded", n % 2 == 0), OK);
+    assert_eq!(f.set_boolean("preloaded", n.is_multiple_of(2)), OK);
     assert_eq!(f.set_real("driveTorque", 10.0 + n as f64), OK);
     assert_eq!(f.set_integer("brake.law", 1 + (n % 2) as i32), OK);
     f.init(Some([1e-6, 1e-8, 1e-10][n % 3]));

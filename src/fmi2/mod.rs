@@ -22,7 +22,9 @@ pub(crate) mod generated {
     include!(concat!(env!("OUT_DIR"), "/model_description.rs"));
 }
 
-pub(crate) mod api;
+/// Public so that the crate's own tests call the exports type-checked,
+/// instead of declaring their signatures a second time.
+pub mod api;
 pub(crate) mod fmu_state;
 pub(crate) mod instance;
 pub(crate) mod logging;
