@@ -130,16 +130,40 @@ def lost_batch(batch, error):
 
 
 def code_zip(directory):
-    """This package as a zip, for client.upload_file (the scheduler and workers of a real cluster need it)."""
+    """This package as a zip, and its content hash, for a real cluster's scheduler and workers."""
     import glob
+    import uuid
     import zipfile
     files = sorted(glob.glob(os.path.join(HERE, "bridge_sweep", "*.py")))
     sha = hashlib.sha256(b"".join(open(f, "rb").read() for f in files)).hexdigest()[:12]
-    path = os.path.join(directory, f"bridge_sweep_{sha}.zip")
+    # A fresh file name each time: re-importing a zip under a name a process
+    # has imported before trips CPython's zipimport cache (cpython#121342,
+    # a KeyError in distributed's import_file), so no path is ever reused.
+    path = os.path.join(directory, f"bridge_sweep_{sha}_{uuid.uuid4().hex[:8]}.zip")
     with zipfile.ZipFile(path, "w") as z:
         for f in files:
             z.write(f, os.path.join("bridge_sweep", os.path.basename(f)))
-    return path
+    return path, sha
+
+
+def _has_plugin(dask_scheduler, name):
+    """Runs on the scheduler: has this package version been installed there already?"""
+    return name in dask_scheduler.plugins and name in dask_scheduler.worker_plugins
+
+
+def install_code(client, directory):
+    """The tasks name our functions, so the scheduler and every worker (also one
+    that joins later) must import this package. Installed once per cluster and
+    package version: the same plugins that `client.upload_file` registers, but
+    under a name of our own, so a second sweep on the same cluster finds them
+    instead of piling up another copy and re-importing it in every worker."""
+    from distributed.diagnostics.plugin import SchedulerUploadFile, UploadFile
+    path, sha = code_zip(directory)
+    name = f"bridge_sweep-{sha}"
+    if client.run_on_scheduler(_has_plugin, name=name):
+        return
+    client.register_plugin(SchedulerUploadFile(path), name=name)
+    client.register_plugin(UploadFile(path), name=name)
 
 
 def start_client(args, fmu_bytes):
@@ -166,8 +190,8 @@ def start_client(args, fmu_bytes):
         except OSError as e:
             raise SystemExit(f"sweep: cannot reach the Dask scheduler at {args.scheduler}: {e}")
         cluster = None
-        with tempfile.TemporaryDirectory() as d:  # the tasks name our functions: the scheduler and workers import them
-            client.upload_file(code_zip(d))
+        with tempfile.TemporaryDirectory() as d:
+            install_code(client, d)
     else:
         cluster = LocalCluster(n_workers=args.workers, threads_per_worker=1, processes=True,
                                dashboard_address=None, silence_logs=logging.ERROR)

@@ -209,6 +209,15 @@ def test_spec_rows_parquet_and_plot(cluster, unzipdir, tmp_path):
     want = truth(unzipdir, {"loadCase": int(rows.loadCase[i]), "c": rows.c[i], "k": rows.k[i]}, 10.0, 1e-6)
     assert_close(a["peakSpringTorque"][i], want["peakSpringTorque"], "spec row")
     assert (tmp_path / "fig.png").stat().st_size > 10_000
+    # Several sweeps have now run on this cluster: our code was installed on
+    # it once (re-importing it per sweep is what tripped zipimport's cache).
+    from distributed import Client
+    with Client(address, timeout="60s") as c:
+        names = c.run_on_scheduler(lambda dask_scheduler: (sorted(dask_scheduler.plugins),
+                                                           sorted(dask_scheduler.worker_plugins)))
+    for kind in names:
+        assert len([n for n in kind if n.startswith("bridge_sweep-")]) == 1, names
+        assert not [n for n in kind if ".zip" in n], names  # none of upload_file's own
 
 
 def test_unknown_column_is_refused_before_anything_runs(tmp_path):
