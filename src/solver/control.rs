@@ -21,6 +21,8 @@ pub(crate) struct Controller {
 /// Floor on the remembered error: an almost exact step must not make the
 /// I part explode (Hairer's FACOLD floor).
 pub(crate) const ERR_OLD_FLOOR: f64 = 1e-4;
+/// Its logarithm, `ERR_OLD_FLOOR.ln()` to the bit (a unit test checks).
+const LN_ERR_OLD_FLOOR: f64 = -9.210340371976182;
 
 /// Accepted steps in a row that must be held back (by stability or by the
 /// step bound) before the run counts as stiff: Hairer's 15 in DOPRI5.
@@ -67,6 +69,10 @@ pub struct StepControl {
     pub h_max: f64,
     /// Previous accepted error norm (the I part of the PI controller).
     pub err_old: f64,
+    /// Its logarithm, kept beside it: the controller works on logarithms
+    /// (one `ln` and one `exp` a step instead of two `powf`, which cost a
+    /// tenth of a default run). Not in a snapshot: `err_old.ln()` again.
+    pub ln_err_old: f64,
     /// A step was rejected just before: do not grow h.
     pub last_rejected: bool,
     pub stats: Stats,
@@ -82,6 +88,7 @@ impl StepControl {
             h: f64::NAN,
             h_max: sanitize_h_max(h_max),
             err_old: ERR_OLD_FLOOR,
+            ln_err_old: LN_ERR_OLD_FLOOR,
             last_rejected: false,
             stats: Stats::default(),
             bound_by_h_max: false,
@@ -131,9 +138,11 @@ impl StepControl {
     /// rejection). Rejected: a smaller retry on the current error alone.
     #[inline(always)]
     pub(crate) fn judge(&mut self, c: &Controller, err: f64, h: f64) -> bool {
-        let fac11 = err.powf(c.expo1);
+        // err^expo1 and err_old^beta as exponentials of logarithms: 0, NaN
+        // and infinity come out as they do from powf (0, NaN, infinity).
+        let ln_err = err.ln();
         if err <= 1.0 {
-            let fac = fac11 / self.err_old.powf(c.beta);
+            let fac = (c.expo1 * ln_err - c.beta * self.ln_err_old).exp();
             // f64::min/max return the non-NaN argument: a NaN factor lands on a bound.
             let fac = (1.0 / c.facmax).max((1.0 / c.facmin).min(fac / c.safe));
             let wanted = (h / fac).abs();
@@ -144,7 +153,12 @@ impl StepControl {
                 h_abs = h_abs.min(h.abs());
             }
             self.h = h_abs.copysign(h);
-            self.err_old = err.max(ERR_OLD_FLOOR);
+            // ln is monotone: ln(max(err, floor)) = max(ln err, ln floor), bit for bit.
+            if err >= ERR_OLD_FLOOR {
+                (self.err_old, self.ln_err_old) = (err, ln_err);
+            } else {
+                (self.err_old, self.ln_err_old) = (ERR_OLD_FLOOR, LN_ERR_OLD_FLOOR);
+            }
             self.last_rejected = false;
             self.stats.accepted += 1;
             true
@@ -152,7 +166,7 @@ impl StepControl {
             // No PI memory on rejection: shrink on the current error alone.
             // A NaN err (garbage tolerance) shrinks by the full facmin, so the
             // retries end in StepSizeUnderflow instead of looping.
-            let fac = (1.0 / c.facmin).min(fac11 / c.safe);
+            let fac = (1.0 / c.facmin).min((c.expo1 * ln_err).exp() / c.safe);
             let fac = if fac.is_nan() { 1.0 / c.facmin } else { fac };
             self.h = h / fac;
             self.last_rejected = true;
@@ -233,7 +247,46 @@ impl StepControl {
         if !(h > 0.0) {
             return Err("step size");
         }
-        *self = StepControl { h, h_max: self.h_max, err_old, last_rejected, stats, bound_by_h_max, watch: StiffnessWatch { held, free } };
+        let ln_err_old = if err_old == ERR_OLD_FLOOR { LN_ERR_OLD_FLOOR } else { err_old.ln() };
+        *self = StepControl { h, h_max: self.h_max, err_old, ln_err_old, last_rejected, stats, bound_by_h_max, watch: StiffnessWatch { held, free } };
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_floors_logarithm_is_the_floors_ln_to_the_bit() {
+        assert_eq!(LN_ERR_OLD_FLOOR.to_bits(), ERR_OLD_FLOOR.ln().to_bits());
+    }
+
+    /// The controller on logarithms proposes what Hairer's formula with powf
+    /// does, to rounding, over the range of error norms a run meets.
+    #[test]
+    fn the_proposal_is_hairers_formula() {
+        let c = Controller { beta: 0.04, expo1: 0.17, safe: 0.9, facmin: 0.2, facmax: 10.0 };
+        let mut ctl = StepControl::unstarted(f64::INFINITY);
+        let mut err_old = ERR_OLD_FLOOR;
+        for &err in &[0.0, 1e-9, 3e-5, 1e-4, 0.02, 0.5, 0.999, 1.0, 1.7, 40.0, f64::INFINITY] {
+            ctl.h = 1.0;
+            let accepted = ctl.judge(&c, err, 1.0);
+            let fac11 = err.powf(c.expo1);
+            let want = if err <= 1.0 {
+                let fac = (1.0 / c.facmax).max((1.0 / c.facmin).min(fac11 / err_old.powf(c.beta) / c.safe));
+                err_old = err.max(ERR_OLD_FLOOR);
+                1.0 / fac
+            } else {
+                1.0 / (1.0 / c.facmin).min(fac11 / c.safe)
+            };
+            assert_eq!(accepted, err <= 1.0);
+            assert!((ctl.h - want).abs() <= 1e-14 * want, "err {err}: {} vs {want}", ctl.h);
+            assert_eq!(ctl.ln_err_old.to_bits(), ctl.err_old.ln().to_bits(), "err {err}");
+        }
+        // A NaN norm shrinks by the full factor.
+        ctl.h = 1.0;
+        assert!(!ctl.judge(&c, f64::NAN, 1.0));
+        assert_eq!(ctl.h, c.facmin);
     }
 }

@@ -482,6 +482,18 @@ fn main() {
         println!("{name} at {tol:e}: {} x {} ({:?})", runs, s.method(), s.stats());
         return;
     }
+    if args.iter().any(|a| a == "--values") {
+        // The outputs of every variant's whole run, to the last digit: where a
+        // hot-path change may move bits (`--digest` differs), by how much.
+        for (name, p) in variants() {
+            for tol in [1e-6, 1e-8, 1e-10] {
+                let o = whole_run(p, tol, 10.0).outputs();
+                let v = [o.phi1, o.phi2, o.w1, o.w2, o.spring_torque, o.peak_spring_torque, o.peak_time];
+                println!("{name:<30} {tol:>6.0e} {}", v.map(|x| format!("{x:.17e}")).join(" "));
+            }
+        }
+        return;
+    }
     if args.iter().any(|a| a == "--digest") {
         // Every output bit of every variant, whole-run and stepped, as a
         // fingerprint: a hot-path change must leave it unchanged.
