@@ -81,6 +81,12 @@ pub(super) struct Segment<D> {
     pub(super) n_candidates: usize,
 }
 
+impl<D: Default> Default for Segment<D> {
+    fn default() -> Self {
+        Segment { dense: D::default(), end: 0.0, pending: None, candidates: [(0.0, 0.0); MAX_CANDIDATES], n_candidates: 0 }
+    }
+}
+
 /// The twist extrema search on one interpolant, compiled per pair (the
 /// slope is evaluated a few dozen times a step: a dispatch per evaluation
 /// showed in the plain case).
@@ -128,8 +134,10 @@ pub(super) struct Integration<S: Stepper<N>> {
     pub(super) y: State,
     pub(super) inputs: Inputs,
     pub(super) stepper: S,
-    /// The step that reaches past `t`, if one was taken.
-    pub(super) seg: Option<Segment<S::Dense>>,
+    /// The step that reaches past `t`, if one was taken (`seg_live`); else
+    /// the last one, as storage: the next step is written over it in place.
+    pub(super) seg: Segment<S::Dense>,
+    pub(super) seg_live: bool,
     pub(super) peak: f64,
     pub(super) peak_time: f64,
     /// Energy lost in inelastic landings [J].
@@ -201,7 +209,8 @@ impl<S: Stepper<N>> Integration<S> {
             y,
             inputs,
             stepper,
-            seg: None,
+            seg: Segment::default(),
+            seg_live: false,
             peak: 0.0,
             peak_time: start_time,
             impact_energy: 0.0,
@@ -265,7 +274,7 @@ impl<S: Stepper<N>> Integration<S> {
                 None => break,
             }
         }
-        self.seg = None;
+        self.seg_live = false;
         let stats = self.stepper.stats();
         self.stepper = S::restart(self.tol, &ModeRhs(&self.pt), self.t, self.y, self.h_max, h_hint, stats);
         // The stepper's own first guess is 0.01 |y| / |y'|. Restarted where
@@ -301,14 +310,15 @@ impl<S: Stepper<N>> Integration<S> {
         while t_end > self.t {
             // The step under way is read in place: it is several hundred
             // bytes, and copying it out cost more than the peak search.
-            let Some(seg) = self.seg.as_ref() else {
+            if !self.seg_live {
                 steps += 1;
                 if steps > STEP_BUDGET {
                     return Err(SimError::StepBudget { t: self.t, steps: STEP_BUDGET });
                 }
                 self.take_step()?;
                 continue;
-            };
+            }
+            let seg = &self.seg;
             if t_end < seg.end {
                 let mut y = seg.dense.eval(t_end);
                 self.pt.hold_invariants(&mut y);
@@ -323,7 +333,7 @@ impl<S: Stepper<N>> Integration<S> {
             Self::commit(&mut self.peak, &mut self.peak_time, k, self.t, seg, end, &y);
             self.t = end;
             self.y = y;
-            self.seg = None;
+            self.seg_live = false;
             if let Some(s) = pending {
                 // Events that keep the clock still: a model that cannot leave
                 // this point (Zeno) must stop with a clear error, not spin.
@@ -342,17 +352,21 @@ impl<S: Stepper<N>> Integration<S> {
 
     /// One accepted step of the stepper, cut at the first event inside it.
     fn take_step(&mut self) -> Result<(), SimError> {
-        let dense = match self.stepper.step(&ModeRhs(&self.pt)) {
-            Ok(d) => d,
+        // Written into place over the last step, then searched there: the
+        // step's interpolant is several hundred bytes, and copies of it per
+        // step (out of the pair, out of the switching wrapper, into the
+        // segment) cost more than the peak search.
+        match self.stepper.step_into(&ModeRhs(&self.pt), &mut self.seg.dense) {
+            Ok(()) => {}
             Err(StepError::StepSizeUnderflow { .. }) => return Err(SimError::StepSizeUnderflow { t: self.t }),
             Err(StepError::NonFinite { .. }) => return Err(SimError::NonFinite { t: self.t }),
-        };
-        // Into place first, then searched there: the step's interpolant is
-        // several hundred bytes, and a copy of it per step showed as a memcpy.
-        let (t1, k) = (dense.t1(), self.pt.shaft.k);
-        let seg = self.seg.insert(Segment { dense, end: t1, pending: None, candidates: [(0.0, 0.0); MAX_CANDIDATES], n_candidates: 0 });
+        }
+        let k = self.pt.shaft.k;
+        let seg = &mut self.seg;
+        seg.n_candidates = 0;
         (seg.end, seg.pending) = Self::locate_event(&self.pt, &self.y, &seg.dense);
         Self::locate_twist_extrema(k, seg);
+        self.seg_live = true;
         Ok(())
     }
 

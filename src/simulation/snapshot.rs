@@ -178,13 +178,16 @@ where
     w.f(kind);
     w.f(n);
     s.stepper.save(&mut w);
-    w.b(s.seg.is_some());
-    if let Some(seg) = &s.seg {
+    w.b(s.seg_live);
+    if s.seg_live {
+        let seg = &s.seg;
         seg.dense.save(&mut w);
         w.f(seg.end);
         w.f(seg.pending.map_or(0.0, |p| 1.0 + switch_code(p)));
         w.f(seg.n_candidates as f64);
-        for (t, v) in seg.candidates {
+        // The extrema found; the rest of the array (an earlier step's) as zeros.
+        for (i, (t, v)) in seg.candidates.into_iter().enumerate() {
+            let (t, v) = if i < seg.n_candidates { (t, v) } else { (0.0, 0.0) };
             w.f(t);
             w.f(v);
         }
@@ -366,7 +369,10 @@ where
     run.peak_time = peak_time;
     run.impact_energy = impact_energy;
     run.stepper = stepper;
-    run.seg = seg;
+    run.seg_live = seg.is_some();
+    if let Some(seg) = seg {
+        run.seg = seg;
+    }
     run.queued = queued;
     Ok(())
 }

@@ -252,10 +252,11 @@ impl<const N: usize> Dop853<N> {
     pub const STABILITY_BOUND: f64 = STABILITY_BOUND;
 
 
-    /// Advance by one accepted step (rejected trials retried inside); returns it.
-    /// Errors as for `Dopri5::step`; a NaN in the dense-output stages is also
-    /// `NonFinite`, with the state left at the step start.
-    pub fn step(&mut self, sys: &impl OdeSystem<N>) -> Result<Dense853<N>, StepError> {
+    /// Advance by one accepted step (rejected trials retried inside) and
+    /// write it into `out`. Errors as for `Dopri5::step_into`; a NaN in the
+    /// dense-output stages is also `NonFinite`, with the state left at the
+    /// step start.
+    pub fn step_into(&mut self, sys: &impl OdeSystem<N>, out: &mut Dense853<N>) -> Result<(), StepError> {
         use common::stage;
         let t = self.t;
         let y = self.y;
@@ -419,7 +420,8 @@ impl<const N: usize> Dop853<N> {
                     self.t = t1;
                     self.y = y1;
                     self.f = k13;
-                    return Ok(Dense853 { t0: t, h, r });
+                    *out = Dense853 { t0: t, h, r };
+                    return Ok(());
             }
             // A rejected trial has no f(y1): the last two stages serve.
             self.ctl.watch_rejected(sys, &self.tol, t, &y, &k1, h, h_lambda_trial, HAND_OVER_AT);

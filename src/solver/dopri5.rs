@@ -94,11 +94,13 @@ impl<const N: usize> Dopri5<N> {
     pub const STABILITY_BOUND: f64 = HAND_OVER_AT;
 
 
-    /// Advance by one accepted step (rejected trials retried inside); returns it.
+    /// Advance by one accepted step (rejected trials retried inside) and
+    /// write it into `out` (`step` returns it instead).
     ///
-    /// On error the state (t, y, f) is left as it was; `stats` still counts
-    /// the evaluations spent. `NonFinite` reports the start time of the step.
-    pub fn step(&mut self, sys: &impl OdeSystem<N>) -> Result<DenseStep<N>, StepError> {
+    /// On error the state (t, y, f) is left as it was, and `out` too; `stats`
+    /// still counts the evaluations spent. `NonFinite` reports the start time
+    /// of the step.
+    pub fn step_into(&mut self, sys: &impl OdeSystem<N>, out: &mut DenseStep<N>) -> Result<(), StepError> {
         let t = self.t;
         let y = self.y;
         let k1 = self.f;
@@ -160,7 +162,8 @@ impl<const N: usize> Dopri5<N> {
                 self.t = t1;
                 self.y = y1;
                 self.f = k7;
-                return Ok(DenseStep { t0: t, h, r });
+                *out = DenseStep { t0: t, h, r };
+                return Ok(());
             }
             let h_lambda = common::h_lambda(&self.tol, h, &k7, &k6, &y1, &y6);
             self.ctl.watch_rejected(sys, &self.tol, t, &y, &k1, h, h_lambda, HAND_OVER_AT);

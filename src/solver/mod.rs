@@ -95,7 +95,7 @@ pub trait Persist: Sized {
 
 /// One accepted step's continuous output, whichever pair produced it, so that
 /// event location and peak search can be written once. Plain data.
-pub trait DenseOutput<const N: usize>: Copy {
+pub trait DenseOutput<const N: usize>: Copy + Default {
     fn t0(&self) -> f64;
     fn t1(&self) -> f64;
     /// The interpolant at `t` (meant for t in [t0, t1]).
@@ -142,8 +142,18 @@ pub trait Stepper<const N: usize>: Copy {
     /// yet, so it costs nothing; `restart` it before the first `step` (a
     /// `step` on it fails with `StepSizeUnderflow`).
     fn unstarted(tol: Tolerance<N>, t: f64, y: SVector<f64, N>, h_max: f64) -> Self;
-    /// See [`Dopri5::step`].
-    fn step(&mut self, sys: &impl OdeSystem<N>) -> Result<Self::Dense, StepError>;
+    /// See [`Dopri5::step_into`]; this returns the step.
+    fn step(&mut self, sys: &impl OdeSystem<N>) -> Result<Self::Dense, StepError> {
+        let mut out = Self::Dense::default();
+        self.step_into(sys, &mut out)?;
+        Ok(out)
+    }
+    /// One accepted step written into `out`, which may hold an earlier one:
+    /// the interpolant is several hundred bytes, and returning it by value
+    /// cost a copy per step and per wrapper (most of the switching
+    /// stepper's overhead in the plain case). On error the stepper is left
+    /// as it was and `out` holds no valid step. See [`Dopri5::step_into`].
+    fn step_into(&mut self, sys: &impl OdeSystem<N>, out: &mut Self::Dense) -> Result<(), StepError>;
     fn t(&self) -> f64;
     fn y(&self) -> SVector<f64, N>;
     /// The next trial step.
@@ -234,6 +244,13 @@ macro_rules! impl_dense_and_stepper {
                 Self { tol, t, y, f: SVector::<f64, N>::zeros(), ctl: StepControl::unstarted(h_max) $(, $field: $value)* }
             }
 
+            /// [`Self::step_into`] a fresh interpolant, returned.
+            pub fn step(&mut self, sys: &impl OdeSystem<N>) -> Result<$dense<N>, StepError> {
+                let mut out = $dense::default();
+                self.step_into(sys, &mut out)?;
+                Ok(out)
+            }
+
             /// One rhs call, counted, with the finiteness check every stage needs.
             #[inline(always)]
             fn rhs(&mut self, sys: &impl OdeSystem<N>, t: f64, y: &SVector<f64, N>) -> Result<SVector<f64, N>, StepError> {
@@ -311,8 +328,8 @@ macro_rules! impl_dense_and_stepper {
                 $stepper::unstarted(tol, t, y, h_max)
             }
             #[inline]
-            fn step(&mut self, sys: &impl OdeSystem<N>) -> Result<Self::Dense, StepError> {
-                $stepper::step(self, sys)
+            fn step_into(&mut self, sys: &impl OdeSystem<N>, out: &mut Self::Dense) -> Result<(), StepError> {
+                $stepper::step_into(self, sys, out)
             }
             #[inline]
             fn t(&self) -> f64 {

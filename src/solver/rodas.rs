@@ -127,10 +127,11 @@ impl<const N: usize> Rodas4<N> {
         Self { tol, t, y, f, ctl, h_explicit }
     }
 
-    /// Advance by one accepted step (rejected trials retried inside); returns
-    /// it. Errors and the state left on error as for `Dopri5::step`; a
-    /// singular iteration matrix counts as a rejected trial.
-    pub fn step(&mut self, sys: &impl OdeSystem<N>) -> Result<DenseRodas<N>, StepError> {
+    /// Advance by one accepted step (rejected trials retried inside) and
+    /// write it into `out`. Errors and the state left on error as for
+    /// `Dopri5::step_into`; a singular iteration matrix counts as a rejected
+    /// trial.
+    pub fn step_into(&mut self, sys: &impl OdeSystem<N>, out: &mut DenseRodas<N>) -> Result<(), StepError> {
         use common::stage;
         let t = self.t;
         let y = self.y;
@@ -214,7 +215,8 @@ impl<const N: usize> Rodas4<N> {
                 self.t = t1;
                 self.y = y1;
                 self.f = f1;
-                return Ok(dense);
+                *out = dense;
+                return Ok(());
             }
         }
     }

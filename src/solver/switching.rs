@@ -73,6 +73,13 @@ impl<D: DenseOutput<N>, const N: usize> DenseOutput<N> for SwitchingDense<D, N> 
     }
 }
 
+/// An empty explicit step, to write a step or read a snapshot into.
+impl<D: Default, const N: usize> Default for SwitchingDense<D, N> {
+    fn default() -> Self {
+        SwitchingDense::Explicit(D::default())
+    }
+}
+
 /// A flag word for the pair, then that pair's own words.
 impl<D: Persist + Copy + Default, const N: usize> Persist for SwitchingDense<D, N> {
     fn save(&self, w: &mut dyn WordSink) {
@@ -144,18 +151,27 @@ where
         Switching { explicit, implicit: Self::rodas_at(tol, t, y, h_explicit), on_implicit: false }
     }
 
-    fn step(&mut self, sys: &impl OdeSystem<N>) -> Result<Self::Dense, StepError> {
+    fn step_into(&mut self, sys: &impl OdeSystem<N>, out: &mut Self::Dense) -> Result<(), StepError> {
         if self.on_implicit {
-            let d = self.implicit.step(sys)?;
+            let mut d = DenseRodas::default();
+            self.implicit.step_into(sys, &mut d)?;
+            *out = SwitchingDense::Implicit(d);
             let r = &self.implicit;
             if r.ctl.watch.held >= super::control::STIFF_AFTER {
                 let h_max = self.explicit.control().h_max;
                 self.explicit = E::restart(r.tol, sys, r.t, r.y, h_max, Some(r.ctl.h.abs().min(h_max).copysign(r.ctl.h)), r.ctl.stats);
                 self.on_implicit = false;
             }
-            return Ok(SwitchingDense::Implicit(d));
+            return Ok(());
         }
-        let d = self.explicit.step(sys)?;
+        // In place when `out` held an explicit step already (every step but
+        // the first after RODAS4's).
+        if !matches!(out, SwitchingDense::Explicit(_)) {
+            *out = SwitchingDense::Explicit(E::Dense::default());
+        }
+        if let SwitchingDense::Explicit(d) = out {
+            self.explicit.step_into(sys, d)?;
+        }
         let e = &self.explicit;
         if e.control().watch.held >= super::control::STIFF_AFTER {
             // The explicit pair's f(t, y) is RODAS4's first stage: no rhs call.
@@ -165,7 +181,7 @@ where
             self.implicit = r;
             self.on_implicit = true;
         }
-        Ok(SwitchingDense::Explicit(d))
+        Ok(())
     }
 
     fn t(&self) -> f64 {
