@@ -18,13 +18,22 @@ pub(crate) fn stage<const N: usize, const M: usize>(
 ) -> SVector<f64, N> {
     let mut out = *y;
     for i in 0..N {
-        let mut s = 0.0;
-        for j in 0..M {
-            s += c[j] * k[j][i];
-        }
-        out[i] += h * s;
+        out[i] += h * sum_of_products(&c, &k, i);
     }
     out
+}
+
+/// `sum_j c[j] k[j][i]`, from the first term: a sum started at 0.0 costs an
+/// addition per component that the compiler may not drop (0.0 + -0.0 is
+/// +0.0), every stage of every step. The same value except for the sign
+/// of a zero sum.
+#[inline(always)]
+fn sum_of_products<const N: usize, const M: usize>(c: &[f64; M], k: &[&SVector<f64, N>; M], i: usize) -> f64 {
+    let mut s = c[0] * k[0][i];
+    for j in 1..M {
+        s += c[j] * k[j][i];
+    }
+    s
 }
 
 /// `sum_j c[j] k[j]`, for error estimates and dense-output coefficients.
@@ -35,11 +44,7 @@ pub(crate) fn lin_comb<const N: usize, const M: usize>(
 ) -> SVector<f64, N> {
     let mut out = SVector::<f64, N>::zeros();
     for i in 0..N {
-        let mut s = 0.0;
-        for j in 0..M {
-            s += c[j] * k[j][i];
-        }
-        out[i] = s;
+        out[i] = sum_of_products(&c, &k, i);
     }
     out
 }
