@@ -11,6 +11,7 @@ use crate::solver::{
     DenseOutput, DenseVisitor, Dop853, Dopri5, OdeSystem, SMatrix, StepError, Stepper, Switching, Tolerance,
 };
 use nalgebra::SVector;
+use std::cell::Cell;
 
 /// The powertrain in one fixed mode, as the stepper sees it.
 struct ModeRhs<'a>(&'a Powertrain);
@@ -116,6 +117,30 @@ impl DenseVisitor<N> for TwistExtrema<'_> {
                 break;
             }
             (ta, da) = (tb, db);
+        }
+    }
+}
+
+/// The enclosures of linear combinations over one step, the last one kept:
+/// switches of one mode often read the same combination (the stop and the
+/// pulse window both the sliding speed, the two hold switches the shaft
+/// torque), and each is then computed once a step.
+struct SharedRange<'a, D> {
+    dense: &'a D,
+    last: Cell<Option<([(usize, f64); 2], (f64, f64))>>,
+}
+
+impl<D: DenseOutput<N>> SharedRange<'_, D> {
+    #[inline]
+    fn range_of(&self, c: &[(usize, f64)]) -> (f64, f64) {
+        let &[a, b] = c else { return self.dense.range_of(c) };
+        match self.last.get() {
+            Some((key, range)) if key == [a, b] => range,
+            _ => {
+                let range = self.dense.range_of(c);
+                self.last.set(Some(([a, b], range)));
+                range
+            }
         }
     }
 }
@@ -388,6 +413,7 @@ impl<S: Stepper<N>> Integration<S> {
         let mut active = [Switch::BrakeStops; 8];
         let mut ga = [0.0; 8];
         let mut n = 0;
+        let shared = SharedRange { dense, last: Cell::new(None) };
         for s in switches.iter() {
             // At the start of a step the state is the exact restart point.
             let g = pt.switch_value(s, y);
@@ -396,7 +422,7 @@ impl<S: Stepper<N>> Integration<S> {
                 // than the settle limit): handle it here and now.
                 return (t0, Some(s));
             }
-            if !pt.switch_stays_positive(s, |c| dense.range_of(c)) {
+            if !pt.switch_stays_positive(s, |c| shared.range_of(c)) {
                 (active[n], ga[n]) = (s, g);
                 n += 1;
             }

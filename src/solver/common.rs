@@ -291,6 +291,25 @@ pub(crate) fn nested_range(k_len: usize, coef: impl Fn(usize) -> f64) -> (f64, f
     (lo - pad, hi + pad)
 }
 
+/// [`nested_range`] of the combination `sum w r_k[i]` of `(i, w)` of the
+/// coefficient vectors `r`: the combination's coefficients are gathered
+/// first, a term at a time, so that the index is checked once per term,
+/// not once per term and level (the event locator asks this of every
+/// switch on every step). NaN bounds (nothing proved) for an index >= N.
+#[inline(always)]
+pub(crate) fn combination_range<const K: usize, const N: usize>(r: &[SVector<f64, N>; K], combination: &[(usize, f64)]) -> (f64, f64) {
+    let mut c = [0.0; K];
+    for (j, &(i, w)) in combination.iter().enumerate() {
+        if i >= N {
+            return (f64::NAN, f64::NAN);
+        }
+        for k in 0..K {
+            c[k] = if j == 0 { w * r[k][i] } else { c[k] + w * r[k][i] };
+        }
+    }
+    nested_range(K, |k| c[k])
+}
+
 /// d/dth of [`nested_eval`] (divide by h for d/dt).
 #[inline(always)]
 pub(crate) fn nested_deriv<const K: usize>(coef: impl Fn(usize) -> f64, th: f64) -> f64 {

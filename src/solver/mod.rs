@@ -281,7 +281,7 @@ macro_rules! impl_dense_and_stepper {
             }
             #[inline]
             fn range_of(&self, combination: &[(usize, f64)]) -> (f64, f64) {
-                common::nested_range(self.r.len(), |k| combination.iter().map(|&(i, w)| w * self.r[k][i]).sum())
+                common::combination_range(&self.r, combination)
             }
         }
 
