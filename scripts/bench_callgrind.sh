@@ -6,11 +6,63 @@
 #   scripts/bench_callgrind.sh                      three load cases, 1e-6 and 1e-10
 #   scripts/bench_callgrind.sh 1e-6 "opening, constant" "slip ring b1 = -3" ...
 #   H=0.001 scripts/bench_callgrind.sh ...          10 s in communication steps of H
+#   scripts/bench_callgrind.sh cases [LIB.so ...]   issue 12's cases through the C API
 # The case names are parts of the names of table A of `cargo bench --bench simulation`;
 # "stepper DOPRI5" / "stepper DOP853" run the bare stepper on the damped opening.
+#
+# `cases` counts one 10 s fmi2DoStep of each case of section E of
+# scripts/bench.sh (tests/c/bench_dostep.c count) through the packed FMU's
+# binary, at 1e-6 and 1e-10, with the ratio of each case with events to the
+# plain case (load case 2, constant torques). Further binaries (e.g. one
+# built from an older commit, same C API) get a column each, side by side.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh
+fmu=target/fmu/MovableBridgePowertrain.fmu
+# The packed FMU unzipped into $dir, its GUID as an XML parser reads it
+# (FMPy's, as in scripts/bench.sh; nothing here parses XML by pattern), and
+# the C driver built there.
+unpack() {
+  dir=$(mktemp -d)
+  python3 -c 'import sys, zipfile; zipfile.ZipFile(sys.argv[1]).extractall(sys.argv[2])' "$fmu" "$dir"
+  guid=$(.venv/bin/python -c 'import sys; from fmpy import read_model_description; print(read_model_description(sys.argv[1]).guid)' "$dir/modelDescription.xml")
+  cc -O2 -std=c11 -o "$dir/bench_dostep" tests/c/bench_dostep.c -ldl -lm
+}
+refs() { awk '/refs:/ { gsub(",", "", $4); print $4 }'; }
+
+if [ "${1:-}" = cases ]; then
+  shift
+  bash scripts/build_fmu.sh --locked 2>&1 | tail -1
+  unpack
+  libs=("$dir/binaries/linux64/MovableBridgePowertrain.so" "$@")
+  # Instructions of one run: (3 runs - 1 run) / 2, start-up and first-run page faults cancel.
+  ccount() {
+    local one three
+    one=$(valgrind --tool=callgrind --callgrind-out-file=/dev/null "$dir/bench_dostep" count "$1" "$guid" "$2" "$3" 1 2>&1 | refs)
+    three=$(valgrind --tool=callgrind --callgrind-out-file=/dev/null "$dir/bench_dostep" count "$1" "$guid" "$2" "$3" 3 2>&1 | refs)
+    echo $(( (three - one) / 2 ))
+  }
+  echo "Instructions per 10 s run, one fmi2DoStep (callgrind), and the ratio to the plain case of the same binary"
+  for i in "${!libs[@]}"; do echo "  binary $i: ${libs[$i]}$([ "$i" -eq 0 ] && echo " (this tree, packed)")"; done
+  printf "%-11s %6s" case tol
+  for i in "${!libs[@]}"; do printf " | %12s %8s" "binary $i" "/plain"; done
+  echo
+  for tol in 1e-6 1e-10; do
+    declare -A plain=()
+    for c in plain slipring smoothed constbrake opening squirrel; do
+      printf "%-11s %6s" "$c" "$tol"
+      for i in "${!libs[@]}"; do
+        n=$(ccount "${libs[$i]}" "$c" "$tol")
+        [ "$c" = plain ] && plain[$i]=$n
+        printf " | %12d %7.3fx" "$n" "$(awk -v a="$n" -v b="${plain[$i]}" 'BEGIN { print a / b }')"
+      done
+      echo
+    done
+  done
+  rm -rf "$dir"
+  exit 0
+fi
+
 bin=$(cargo bench --locked --bench simulation --no-run --message-format=json 2>/dev/null \
   | python3 -c 'import json, sys
 for line in sys.stdin:
@@ -19,8 +71,7 @@ for line in sys.stdin:
         print(m["executable"])')
 if [ $# -gt 0 ]; then tols=("$1"); shift; cases=("$@"); else
   tols=(1e-6 1e-10); cases=("opening, constant" "slip ring b1 = -3" "braking, smoothed c = 1"); fi
-count() { valgrind --tool=callgrind --callgrind-out-file=/dev/null "$bin" --profile "$1" "$2" "$3" ${H:-} 2>&1 \
-  | awk '/refs:/ { gsub(",", "", $4); print $4 }'; }
+count() { valgrind --tool=callgrind --callgrind-out-file=/dev/null "$bin" --profile "$1" "$2" "$3" ${H:-} 2>&1 | refs; }
 printf "%-30s %6s %12s  %s\n" "load case" "tol" "instr/run" "work"
 for tol in "${tols[@]}"; do
   for c in "${cases[@]}"; do
@@ -31,14 +82,10 @@ done
 
 # The exported C API (tests/c/bench_dostep.c on the packed FMU's binary), if packed:
 # the default case at 1e-6, 10 s in fmi2DoStep calls of 1 ms and of 1 s.
-fmu=target/fmu/MovableBridgePowertrain.fmu
 if [ -f "$fmu" ] && [ -z "${H:-}" ] && [ $# -eq 0 ]; then
-  dir=$(mktemp -d)
-  python3 -c 'import sys, zipfile; zipfile.ZipFile(sys.argv[1]).extractall(sys.argv[2])' "$fmu" "$dir"
-  guid=$(sed -n 's/.*guid="\([^"]*\)".*/\1/p' "$dir/modelDescription.xml" | head -1)
-  cc -O2 -std=c11 -o "$dir/bench_dostep" tests/c/bench_dostep.c -ldl
+  unpack
   ccount() { valgrind --tool=callgrind --callgrind-out-file=/dev/null "$dir/bench_dostep" runs \
-    "$dir/binaries/linux64/MovableBridgePowertrain.so" "$guid" "$1" "$2" 2>&1 | awk '/refs:/ { gsub(",", "", $4); print $4 }'; }
+    "$dir/binaries/linux64/MovableBridgePowertrain.so" "$guid" "$1" "$2" 2>&1 | refs; }
   for h in 0.001 1; do
     one=$(ccount $h 1); three=$(ccount $h 3)
     printf "%-30s %6s %12d  10 s in fmi2DoStep calls of h = %s s (C API)\n" "opening, constant" 1e-6 $(( (three - one) / 2 )) $h
