@@ -13,8 +13,10 @@
 # `cases` counts one 10 s fmi2DoStep of each case of section E of
 # scripts/bench.sh (tests/c/bench_dostep.c count) through the packed FMU's
 # binary, at 1e-6 and 1e-10, with the ratio of each case with events to the
-# plain case (load case 2, constant torques). Further binaries (e.g. one
-# built from an older commit, same C API) get a column each, side by side.
+# plain case (load case 2, constant torques), then issue 12's stiff targets:
+# the steep brake (tol 1e-5) against the default braking run, one 1e6 s step
+# of the opening against its 10 s run. Further binaries (e.g. one built from
+# an older commit, same C API) get a column each, side by side.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh
@@ -38,8 +40,8 @@ if [ "${1:-}" = cases ]; then
   # Instructions of one run: (3 runs - 1 run) / 2, start-up and first-run page faults cancel.
   ccount() {
     local one three
-    one=$(valgrind --tool=callgrind --callgrind-out-file=/dev/null "$dir/bench_dostep" count "$1" "$guid" "$2" "$3" 1 2>&1 | refs)
-    three=$(valgrind --tool=callgrind --callgrind-out-file=/dev/null "$dir/bench_dostep" count "$1" "$guid" "$2" "$3" 3 2>&1 | refs)
+    one=$(valgrind --tool=callgrind --callgrind-out-file=/dev/null "$dir/bench_dostep" count "$1" "$guid" "$2" "$3" 1 ${4:-} 2>&1 | refs)
+    three=$(valgrind --tool=callgrind --callgrind-out-file=/dev/null "$dir/bench_dostep" count "$1" "$guid" "$2" "$3" 3 ${4:-} 2>&1 | refs)
     echo $(( (three - one) / 2 ))
   }
   echo "Instructions per 10 s run, one fmi2DoStep (callgrind), and the ratio to the plain case of the same binary"
@@ -59,6 +61,20 @@ if [ "${1:-}" = cases ]; then
       echo
     done
   done
+  # A stiff run before issue 12 takes ~1 s, ~1 min under callgrind: SKIP_STIFF=1 skips these.
+  if [ -z "${SKIP_STIFF:-}" ]; then
+    echo "Stiff targets: instructions per run, and the ratio to the default braking / the 10 s opening run"
+    for row in "smoothed 1e-6 10 default braking" "steep 1e-5 10 steep brake" "opening 1e-6 10 opening" "opening 1e-6 1e6 opening, 1e6 s"; do
+      read -r c tol t_end label <<< "$row"
+      printf "%-24s %6s" "$label" "$tol"
+      for i in "${!libs[@]}"; do
+        n=$(ccount "${libs[$i]}" "$c" "$tol" "$t_end")
+        case "$c/$t_end" in smoothed/*) ref[$i]=$n;; opening/10) ref[$i]=$n;; esac
+        printf " | %12d %7.2fx" "$n" "$(awk -v a="$n" -v b="${ref[$i]}" 'BEGIN { print a / b }')"
+      done
+      echo
+    done
+  fi
   rm -rf "$dir"
   exit 0
 fi

@@ -5,10 +5,10 @@
  *       one dlopen + dlsym + fmi2Instantiate in this (fresh) process, in us
  *   bench_dostep runs <binary.so> <guid> <h> <n>
  *       n runs of 10 s of the default case in steps of h, for callgrind
- *   bench_dostep count <binary.so> <guid> <case> <tol> <n>
- *       n runs of one 10 s fmi2DoStep of a case of section E (plain, opening,
- *       squirrel, slipring, smoothed, constbrake), for callgrind
- *       (scripts/bench_callgrind.sh)
+ *   bench_dostep count <binary.so> <guid> <case> <tol> <n> [t_end]
+ *       n runs of one fmi2DoStep from 0 to t_end (10 s) of a case of section
+ *       E (plain, opening, squirrel, slipring, smoothed, constbrake, steep),
+ *       for callgrind (scripts/bench_callgrind.sh)
  *   bench_dostep step <binary.so> <guid> [reps]
  *       per load case and tolerance: 10 s in fmi2DoStep calls of h = 1 ms
  *       (mean per call, median over reps; then the per-call median, p99 and
@@ -207,21 +207,21 @@ static const Case events[] = {
     {"braking, constant", 2, {1, 19}, {3, 1}, 0, {0}, {0}},
 };
 static const Case squirrel = {"opening, squirrel cage", 1, {3}, {2}, 0, {0}, {0}};
+static const Case braking = {"braking, smoothed (default)", 1, {1}, {3}, 0, {0}, {0}};
+static const Case steep = {"braking, steep: J1 = 0.0126, c1 = 600", 1, {1}, {3}, 2, {4, 22}, {0.0126, 600.0}};
 
 /* A case of section E by its short name, for `count`. */
 static const Case *case_named(const char *name) {
-    const char *names[] = {"plain", "opening", "squirrel", "slipring", "smoothed", "constbrake"};
-    const Case *found[] = {&plain, &cases[0], &squirrel, &events[0], &events[1], &events[2]};
+    const char *names[] = {"plain", "opening", "squirrel", "slipring", "smoothed", "constbrake", "steep"};
+    const Case *found[] = {&plain, &cases[0], &squirrel, &events[0], &events[1], &events[2], &steep};
     for (size_t i = 0; i < sizeof names / sizeof names[0]; i++)
         if (strcmp(name, names[i]) == 0) return found[i];
-    fprintf(stderr, "bench_dostep: no case %s (plain, opening, squirrel, slipring, smoothed, constbrake)\n", name);
+    fprintf(stderr, "bench_dostep: no case %s (plain, opening, squirrel, slipring, smoothed, constbrake, steep)\n", name);
     exit(2);
 }
 
 static int issue12(int reps) {
     const Case opening = {"opening, constant", 0, {0}, {0}, 0, {0}, {0}};
-    const Case braking = {"braking, smoothed (default)", 1, {1}, {3}, 0, {0}, {0}};
-    const Case steep = {"braking, steep: J1 = 0.0126, c1 = 600", 1, {1}, {3}, 2, {4, 22}, {0.0126, 600.0}};
     int st;
     double mk;
 
@@ -313,18 +313,18 @@ int main(int argc, char **argv) {
         return 0;
     }
     if (strcmp(argv[1], "count") == 0) {
-        /* For valgrind --tool=callgrind: n one-step 10 s runs of a case (argv[4])
-         * at a tolerance (argv[5]). */
+        /* For valgrind --tool=callgrind: n one-step runs of a case (argv[4])
+         * at a tolerance (argv[5]), to t_end (argv[7], 10 s). */
         if (argc < 7) {
             fprintf(stderr, "usage: %s count <binary.so> <guid> <case> <tol> <n>\n", argv[0]);
             return 2;
         }
         const Case *c = case_named(argv[4]);
         double tol = atof(argv[5]);
-        int n = atoi(argv[6]), st;
-        double out;
+        int n = atoi(argv[6]), st = 0;
+        double out, t_end = argc > 7 ? atof(argv[7]) : 10.0;
         load(argv[2]);
-        for (int r = 0; r < n; r++) one_step(c, tol, 10.0, 1, &st, 204, &out);
+        for (int r = 0; r < n; r++) one_step(c, tol, t_end, 1, &st, 204, &out);
         return st == 0 ? 0 : 1;
     }
     int reps = argc > 4 ? atoi(argv[4]) : 15;
