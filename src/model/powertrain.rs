@@ -303,8 +303,11 @@ impl Powertrain {
         }
     }
 
-    /// Brake torque Mb, as it enters `J1 dw1/dt = Md - Mb - Ms`.
-    #[inline]
+    /// Brake torque Mb, as it enters `J1 dw1/dt = Md - Mb - Ms`. Always
+    /// inlined: in `derivative` the held brake's shaft and motor torques are
+    /// then the ones computed there, not computed again (the compiler kept
+    /// it a call, ~1000 times a braking run).
+    #[inline(always)]
     pub fn brake_torque(&self, y: &State) -> f64 {
         match self.modes.brake {
             BrakeMode::Released => 0.0,
