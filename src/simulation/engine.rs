@@ -11,6 +11,7 @@ use crate::solver::{
     DenseOutput, DenseVisitor, Dop853, Dopri5, OdeSystem, SMatrix, StepError, Stepper, Switching, Tolerance,
 };
 use nalgebra::SVector;
+use std::cell::Cell;
 
 /// The powertrain in one fixed mode, as the stepper sees it.
 struct ModeRhs<'a>(&'a Powertrain);
@@ -81,6 +82,12 @@ pub(super) struct Segment<D> {
     pub(super) n_candidates: usize,
 }
 
+impl<D: Default> Default for Segment<D> {
+    fn default() -> Self {
+        Segment { dense: D::default(), end: 0.0, pending: None, candidates: [(0.0, 0.0); MAX_CANDIDATES], n_candidates: 0 }
+    }
+}
+
 /// The twist extrema search on one interpolant, compiled per pair (the
 /// slope is evaluated a few dozen times a step: a dispatch per evaluation
 /// showed in the plain case).
@@ -114,6 +121,30 @@ impl DenseVisitor<N> for TwistExtrema<'_> {
     }
 }
 
+/// The enclosures of linear combinations over one step, the last one kept:
+/// switches of one mode often read the same combination (the stop and the
+/// pulse window both the sliding speed, the two hold switches the shaft
+/// torque), and each is then computed once a step.
+struct SharedRange<'a, D> {
+    dense: &'a D,
+    last: Cell<Option<([(usize, f64); 2], (f64, f64))>>,
+}
+
+impl<D: DenseOutput<N>> SharedRange<'_, D> {
+    #[inline]
+    fn range_of(&self, c: &[(usize, f64)]) -> (f64, f64) {
+        let &[a, b] = c else { return self.dense.range_of(c) };
+        match self.last.get() {
+            Some((key, range)) if key == [a, b] => range,
+            _ => {
+                let range = self.dense.range_of(c);
+                self.last.set(Some(([a, b], range)));
+                range
+            }
+        }
+    }
+}
+
 /// One integration of the model with one particular Runge-Kutta pair.
 #[derive(Clone, Debug)]
 pub(super) struct Integration<S: Stepper<N>> {
@@ -128,8 +159,10 @@ pub(super) struct Integration<S: Stepper<N>> {
     pub(super) y: State,
     pub(super) inputs: Inputs,
     pub(super) stepper: S,
-    /// The step that reaches past `t`, if one was taken.
-    pub(super) seg: Option<Segment<S::Dense>>,
+    /// The step that reaches past `t`, if one was taken (`seg_live`); else
+    /// the last one, as storage: the next step is written over it in place.
+    pub(super) seg: Segment<S::Dense>,
+    pub(super) seg_live: bool,
     pub(super) peak: f64,
     pub(super) peak_time: f64,
     /// Energy lost in inelastic landings [J].
@@ -201,7 +234,8 @@ impl<S: Stepper<N>> Integration<S> {
             y,
             inputs,
             stepper,
-            seg: None,
+            seg: Segment::default(),
+            seg_live: false,
             peak: 0.0,
             peak_time: start_time,
             impact_energy: 0.0,
@@ -265,7 +299,7 @@ impl<S: Stepper<N>> Integration<S> {
                 None => break,
             }
         }
-        self.seg = None;
+        self.seg_live = false;
         let stats = self.stepper.stats();
         self.stepper = S::restart(self.tol, &ModeRhs(&self.pt), self.t, self.y, self.h_max, h_hint, stats);
         // The stepper's own first guess is 0.01 |y| / |y'|. Restarted where
@@ -301,14 +335,15 @@ impl<S: Stepper<N>> Integration<S> {
         while t_end > self.t {
             // The step under way is read in place: it is several hundred
             // bytes, and copying it out cost more than the peak search.
-            let Some(seg) = self.seg.as_ref() else {
+            if !self.seg_live {
                 steps += 1;
                 if steps > STEP_BUDGET {
                     return Err(SimError::StepBudget { t: self.t, steps: STEP_BUDGET });
                 }
                 self.take_step()?;
                 continue;
-            };
+            }
+            let seg = &self.seg;
             if t_end < seg.end {
                 let mut y = seg.dense.eval(t_end);
                 self.pt.hold_invariants(&mut y);
@@ -323,7 +358,7 @@ impl<S: Stepper<N>> Integration<S> {
             Self::commit(&mut self.peak, &mut self.peak_time, k, self.t, seg, end, &y);
             self.t = end;
             self.y = y;
-            self.seg = None;
+            self.seg_live = false;
             if let Some(s) = pending {
                 // Events that keep the clock still: a model that cannot leave
                 // this point (Zeno) must stop with a clear error, not spin.
@@ -342,17 +377,21 @@ impl<S: Stepper<N>> Integration<S> {
 
     /// One accepted step of the stepper, cut at the first event inside it.
     fn take_step(&mut self) -> Result<(), SimError> {
-        let dense = match self.stepper.step(&ModeRhs(&self.pt)) {
-            Ok(d) => d,
+        // Written into place over the last step, then searched there: the
+        // step's interpolant is several hundred bytes, and copies of it per
+        // step (out of the pair, out of the switching wrapper, into the
+        // segment) cost more than the peak search.
+        match self.stepper.step_into(&ModeRhs(&self.pt), &mut self.seg.dense) {
+            Ok(()) => {}
             Err(StepError::StepSizeUnderflow { .. }) => return Err(SimError::StepSizeUnderflow { t: self.t }),
             Err(StepError::NonFinite { .. }) => return Err(SimError::NonFinite { t: self.t }),
-        };
-        // Into place first, then searched there: the step's interpolant is
-        // several hundred bytes, and a copy of it per step showed as a memcpy.
-        let (t1, k) = (dense.t1(), self.pt.shaft.k);
-        let seg = self.seg.insert(Segment { dense, end: t1, pending: None, candidates: [(0.0, 0.0); MAX_CANDIDATES], n_candidates: 0 });
+        }
+        let k = self.pt.shaft.k;
+        let seg = &mut self.seg;
+        seg.n_candidates = 0;
         (seg.end, seg.pending) = Self::locate_event(&self.pt, &self.y, &seg.dense);
         Self::locate_twist_extrema(k, seg);
+        self.seg_live = true;
         Ok(())
     }
 
@@ -374,6 +413,7 @@ impl<S: Stepper<N>> Integration<S> {
         let mut active = [Switch::BrakeStops; 8];
         let mut ga = [0.0; 8];
         let mut n = 0;
+        let shared = SharedRange { dense, last: Cell::new(None) };
         for s in switches.iter() {
             // At the start of a step the state is the exact restart point.
             let g = pt.switch_value(s, y);
@@ -382,7 +422,7 @@ impl<S: Stepper<N>> Integration<S> {
                 // than the settle limit): handle it here and now.
                 return (t0, Some(s));
             }
-            if !pt.switch_stays_positive(s, |c| dense.range_of(c)) {
+            if !pt.switch_stays_positive(s, |c| shared.range_of(c)) {
                 (active[n], ga[n]) = (s, g);
                 n += 1;
             }

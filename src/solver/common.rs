@@ -18,13 +18,22 @@ pub(crate) fn stage<const N: usize, const M: usize>(
 ) -> SVector<f64, N> {
     let mut out = *y;
     for i in 0..N {
-        let mut s = 0.0;
-        for j in 0..M {
-            s += c[j] * k[j][i];
-        }
-        out[i] += h * s;
+        out[i] += h * sum_of_products(&c, &k, i);
     }
     out
+}
+
+/// `sum_j c[j] k[j][i]`, from the first term: a sum started at 0.0 costs an
+/// addition per component that the compiler may not drop (0.0 + -0.0 is
+/// +0.0), every stage of every step. The same value except for the sign
+/// of a zero sum.
+#[inline(always)]
+fn sum_of_products<const N: usize, const M: usize>(c: &[f64; M], k: &[&SVector<f64, N>; M], i: usize) -> f64 {
+    let mut s = c[0] * k[0][i];
+    for j in 1..M {
+        s += c[j] * k[j][i];
+    }
+    s
 }
 
 /// `sum_j c[j] k[j]`, for error estimates and dense-output coefficients.
@@ -35,11 +44,7 @@ pub(crate) fn lin_comb<const N: usize, const M: usize>(
 ) -> SVector<f64, N> {
     let mut out = SVector::<f64, N>::zeros();
     for i in 0..N {
-        let mut s = 0.0;
-        for j in 0..M {
-            s += c[j] * k[j][i];
-        }
-        out[i] = s;
+        out[i] = sum_of_products(&c, &k, i);
     }
     out
 }
@@ -284,6 +289,25 @@ pub(crate) fn nested_range(k_len: usize, coef: impl Fn(usize) -> f64) -> (f64, f
     }
     let pad = 1e-13 * size;
     (lo - pad, hi + pad)
+}
+
+/// [`nested_range`] of the combination `sum w r_k[i]` of `(i, w)` of the
+/// coefficient vectors `r`: the combination's coefficients are gathered
+/// first, a term at a time, so that the index is checked once per term,
+/// not once per term and level (the event locator asks this of every
+/// switch on every step). NaN bounds (nothing proved) for an index >= N.
+#[inline(always)]
+pub(crate) fn combination_range<const K: usize, const N: usize>(r: &[SVector<f64, N>; K], combination: &[(usize, f64)]) -> (f64, f64) {
+    let mut c = [0.0; K];
+    for (j, &(i, w)) in combination.iter().enumerate() {
+        if i >= N {
+            return (f64::NAN, f64::NAN);
+        }
+        for k in 0..K {
+            c[k] = if j == 0 { w * r[k][i] } else { c[k] + w * r[k][i] };
+        }
+    }
+    nested_range(K, |k| c[k])
 }
 
 /// d/dth of [`nested_eval`] (divide by h for d/dt).
