@@ -162,6 +162,16 @@ pub(crate) fn h_norm<const N: usize>(tol: &Tolerance<N>, h: f64, jac: &nalgebra:
     h.abs() * rho
 }
 
+/// The fastest rate at which a steering component relaxes (or grows) on its
+/// own: `max |J_ii|`. The same in any units (the diagonal of `D^-1 J D` is
+/// J's own), and blind to an oscillation (whose rates sit off the
+/// diagonal): it sees the fast real eigenvalue of a component slaved to its
+/// own equation, a steep drive or brake curve, which Hairer's stage
+/// estimate misses (the stage differences hardly point along it).
+pub(crate) fn own_rate<const N: usize>(tol: &Tolerance<N>, jac: &nalgebra::SMatrix<f64, N, N>) -> f64 {
+    (0..N).filter(|&i| tol.in_norm[i]).map(|i| jac[(i, i)].abs()).fold(0.0, f64::max)
+}
+
 /// Every pair's first check: a step from a non-finite state or derivative
 /// cannot be taken (`NonFinite` at the step start, nothing changed).
 #[inline(always)]

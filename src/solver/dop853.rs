@@ -218,6 +218,12 @@ const STABILITY_BOUND: f64 = 6.1;
 /// of J); above it the 5th-order estimate alone (see `step`).
 const BLEND_BELOW: f64 = 0.5;
 
+/// And only below this h times the fastest own rate of a component
+/// (`common::own_rate`, the Jacobian's diagonal), asked where the blend
+/// alone lets a step through: the stage estimate can miss a fast real
+/// eigenvalue by a factor of ten.
+const BLEND_BELOW_OWN_RATE: f64 = 1.0;
+
 /// One accepted DOP853 step with its 7th-order dense output on `[t0, t0 + h]`.
 /// Plain data.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -261,6 +267,8 @@ impl<const N: usize> Dop853<N> {
         let y = self.y;
         let k1 = self.f;
         common::check_start(t, &y, &k1)?;
+        // The fastest own rate at the step start, once it is asked.
+        let mut rho: Option<f64> = None;
         loop {
             let h = self.ctl.trial(t)?;
             let k2 = self.rhs(sys, t + C2 * h, &stage(&y, h, [A21], [&k1]))?;
@@ -338,6 +346,10 @@ impl<const N: usize> Dop853<N> {
             // squirrel-cage curve near synchronous speed, a slip-ring tooth)
             // the blend let steps through whose error was 20 to 120 times the
             // tolerance (tests/physics/tolerance.rs). There err5 stands alone.
+            // The stage estimate of h lambda can miss such a component by a
+            // factor of ten (it is slaved to the slow ones, so the stage
+            // differences hardly point along it): where the blend alone
+            // would accept, the Jacobian's diagonal decides.
             let e3 = bsum - common::lin_comb([BHH1, BHH2, BHH3], [&k1, &k9, &k12]);
             let e5 = common::lin_comb(
                 [ER1, ER6, ER7, ER8, ER9, ER10, ER11, ER12],
@@ -345,15 +357,22 @@ impl<const N: usize> Dop853<N> {
             );
             let (s5, n) = common::sum_sq(&self.tol, &e5, &y, &y1);
             let h_lambda_trial = common::h_lambda(&self.tol, h, &k12, &k11, &y12, &y11);
+            let err5 = h.abs() * (s5 / n.max(1) as f64).sqrt();
             let err = if n == 0 {
                 0.0
             } else if h_lambda_trial >= BLEND_BELOW {
-                h.abs() * (s5 / n as f64).sqrt()
+                err5
             } else {
                 let (s3, _) = common::sum_sq(&self.tol, &e3, &y, &y1);
                 let deno = s5 + 0.01 * s3;
                 let deno = if deno <= 0.0 { 1.0 } else { deno };
-                h.abs() * s5 * (1.0 / (n as f64 * deno)).sqrt()
+                let blended = h.abs() * s5 * (1.0 / (n as f64 * deno)).sqrt();
+                if blended <= 1.0 && err5 > 1.0 {
+                    let rho = *rho.get_or_insert_with(|| common::own_rate(&self.tol, &sys.jacobian(t, &y, &k1)));
+                    if h.abs() * rho >= BLEND_BELOW_OWN_RATE { err5 } else { blended }
+                } else {
+                    blended
+                }
             };
 
             if self.ctl.judge(&CONTROL, err, h) {
@@ -364,6 +383,8 @@ impl<const N: usize> Dop853<N> {
                     } else {
                         0.0
                     };
+                    // The own rate, where it was asked, counts as well.
+                    let h_lambda = rho.map_or(h_lambda, |rho| h_lambda.max(h.abs() * rho));
                     self.ctl.watch_explicit(h_lambda, HAND_OVER_AT);
                     let ydiff = y1 - y;
                     let bspl = k1 * h - ydiff;
