@@ -162,6 +162,26 @@ pub(crate) fn h_norm<const N: usize>(tol: &Tolerance<N>, h: f64, jac: &nalgebra:
     h.abs() * rho
 }
 
+/// A bound on the spectral radius of df/dy from its square: `sqrt(|D^-1 J^2 D|)`
+/// (row sums over the steering components, `D` the error weights at `y`).
+/// Unlike `|J|` it does not mix the units of the components (an undamped
+/// oscillator gives exactly its omega, whatever the scales), and unlike
+/// Hairer's stage estimate it sees a fast real eigenvalue whose component
+/// is slaved to the others (the stage differences then hardly point along it).
+pub(crate) fn spectral_bound<const N: usize>(tol: &Tolerance<N>, jac: &nalgebra::SMatrix<f64, N, N>, y: &SVector<f64, N>) -> f64 {
+    let weight = |i: usize| tol.abs[i] + tol.rel * y[i].abs();
+    let mut rho2: f64 = 0.0;
+    for i in (0..N).filter(|&i| tol.in_norm[i]) {
+        let mut row = 0.0;
+        for j in (0..N).filter(|&j| tol.in_norm[j]) {
+            let jj: f64 = (0..N).map(|k| jac[(i, k)] * jac[(k, j)]).sum();
+            row += (jj * weight(j)).abs();
+        }
+        rho2 = rho2.max(row / weight(i));
+    }
+    rho2.sqrt()
+}
+
 /// The fastest rate at which a steering component relaxes (or grows) on its
 /// own: `max |J_ii|`. The same in any units (the diagonal of `D^-1 J D` is
 /// J's own), and blind to an oscillation (whose rates sit off the

@@ -71,8 +71,12 @@ const DENSE3: [f64; 5] = [
 /// 6x, shrink at most 5x, no PI memory.
 const CONTROL: Controller = Controller { beta: 0.0, expo1: 0.25, safe: 0.9, facmin: 0.2, facmax: 6.0 };
 
-/// Below this h |J| an explicit pair with the same step would be stable
+/// Below this h rho(J) an explicit pair with the same step would be stable
 /// with a margin (DOPRI5 stops at 3.3): the stretch is no longer stiff.
+/// (rho from `common::spectral_bound`: `h |J|` mixes the units of twist
+/// and speed, so that a lightly damped oscillation at a few milliseconds
+/// a step looked stiff and was never handed back, its error adding up over
+/// thousands of 4th-order steps.)
 pub const NON_STIFF_BELOW: f64 = 1.0;
 
 /// One accepted RODAS4 step with its 3rd-order dense output on `[t0, t0 + h]`.
@@ -209,7 +213,7 @@ impl<const N: usize> Rodas4<N> {
                 err = err.max(common::rms(&self.tol, &(dense.eval(t + s * h) - hermite), &y, &y1));
             }
             if self.ctl.judge(&CONTROL, err, h) {
-                let explicit_would_do = common::h_norm(&self.tol, h, &jac) < NON_STIFF_BELOW && h.abs() <= self.h_explicit;
+                let explicit_would_do = h.abs() <= self.h_explicit && h.abs() * common::spectral_bound(&self.tol, &jac, &y) < NON_STIFF_BELOW;
                 self.ctl.watch.note(explicit_would_do);
                 self.t = t1;
                 self.y = y1;
