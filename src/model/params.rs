@@ -321,6 +321,15 @@ impl Parameters {
     pub fn damping_ratio(&self) -> f64 {
         (self.c / self.j1 + self.c / self.j2) / (2.0 * self.natural_frequency())
     }
+
+    /// Periods over which the least damped oscillation of the drive line
+    /// decays by 1/e: `sqrt(k J) / (pi c)` for the larger inertia on the
+    /// spring alone (J1 held by the brake, or J2 on its supports, oscillate
+    /// longer than the two together: `1 / (2 pi zeta)`). What an error made
+    /// in one period is remembered for; infinite without damping.
+    pub fn memory_periods(&self) -> f64 {
+        (self.k * self.j1.max(self.j2)).sqrt() / (std::f64::consts::PI * self.c)
+    }
 }
 
 #[cfg(test)]

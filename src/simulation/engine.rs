@@ -181,9 +181,10 @@ impl<S: Stepper<N>> Integration<S> {
         let (pt, y) = Powertrain::new(&params, loads)?;
         let omega = params.natural_frequency();
         let scale = state_scale(&params);
-        // The stepper aims at a tenth of the requested tolerance per step, so
-        // that the error accumulated over a run of ten periods stays within it.
-        let local = rel * Simulation::LOCAL_TOLERANCE_FACTOR;
+        // The stepper aims at a tenth of the requested tolerance per step, less
+        // on a drive line that remembers its errors long (lightly damped), so
+        // that the error accumulated over its memory stays within it.
+        let local = Simulation::local_tolerance(&params, rel);
         let tol = Tolerance { rel: local, abs: scale * local, in_norm: [true, true, true, true, false, false, false, false] };
         // At most an eighth of the natural period per step: the switching
         // functions and the twist extrema are sampled inside each step.

@@ -35,8 +35,21 @@ impl Simulation {
     /// Tolerances outside this range are clamped to it: tighter cannot be met
     /// in double precision, looser would miss the peaks.
     pub const TOLERANCE_RANGE: (f64, f64) = (1e-12, 1e-2);
-    /// Local error target of the stepper, relative to the requested tolerance.
+    /// Local error target of the stepper, relative to the requested tolerance,
+    /// for a drive line that forgets an error within `MEMORY_PERIODS`.
     pub const LOCAL_TOLERANCE_FACTOR: f64 = 0.1;
+    /// The errors of a lightly damped oscillation add up, period after
+    /// period, over as many periods as it remembers them
+    /// (`Parameters::memory_periods`): beyond this many (the default set
+    /// remembers 3.9) the local target shrinks in proportion, so that the
+    /// sum stays what it is over this many. Down to a floor of 1/1000.
+    pub const MEMORY_PERIODS: f64 = 4.0;
+
+    /// The stepper's local error target at the requested (clamped) `rel`.
+    pub fn local_tolerance(params: &Parameters, rel: f64) -> f64 {
+        let memory = (Self::MEMORY_PERIODS / params.memory_periods()).clamp(1e-3, 1.0);
+        rel * Self::LOCAL_TOLERANCE_FACTOR * memory
+    }
     /// At and below this relative tolerance the 8th-order pair is used.
     /// Measured on the 12 load-case variants of `cargo bench --bench
     /// simulation` (BENCHMARKS.md): DOP853 is limited by `h_max` down to
