@@ -8,15 +8,29 @@
 //!
 //! Its own seed (`TOLERANCE_SEED=<n>`, `TOLERANCE_CASES=<n>` explore others).
 //!
-//! NOT YET MET, so the random test is `#[ignore]`d (run it with
-//! `cargo test --release --test tolerance -- --ignored --nocapture`): on its
-//! seed 1 of 60 sets misses at 1e-9 (22 tol, a slip-ring drive on DOP853),
-//! other seeds show 10 to 60 tol on lightly damped, stiff-drive sets. Two
-//! causes remain: DOP853's error estimate on moderately stiff components
-//! (partly fixed: its blended estimate only below h lambda = 0.5, hand-over
-//! to RODAS4 from 1), and the accumulation over many lightly damped periods
-//! (the local target is a tenth of the tolerance, sized for ~10 periods).
-//! The set of the issue passes and is checked by default.
+//! Met, on the default seed and on the others tried (worst tol-multiples in
+//! README.md, "Stiff modes and events (issue 12)"). Each miss had its cause
+//! in the stepper, found with per-step diagnostics (true local and dense
+//! error of every step against a fine sub-stepping, the Jacobian's
+//! eigenvalues), and fixed there; the ranges of `random_set` are those the
+//! issue was measured on:
+//! - DOP853's blended error estimate on a moderately stiff component (a
+//!   slip-ring drive on its natural curve near synchronous speed, default
+//!   seed, 51 tol at 1e-9): the real eigenvalue was at h lambda = 1.5..4.5,
+//!   Hairer's stage estimate said 0.05..0.47, so the blend was used and
+//!   accepted steps whose true error was 19 times the target (blend 0.53,
+//!   5th-order estimate 93). Where the blend alone accepts, the Jacobian's
+//!   spectral bound now decides (`solver::dop853`).
+//! - The errors of a lightly damped oscillation add up over the periods it
+//!   remembers (e.g. 21 tol at 1e-5 over 32 periods at zeta = 8e-3, DOPRI5,
+//!   each of its ~13 steps a period at the local target): the local target
+//!   shrinks with the drive line's memory (`Simulation::local_tolerance`).
+//! - RODAS4 kept such an oscillation for 1700 steps of a few milliseconds
+//!   (109 tol at 1e-7): its hand-back test `h |J|` mixed the units of twist
+//!   and speed (omega^2 for omega) and called it stiff; now it asks the
+//!   unit-free spectral bound (`solver::rodas`).
+//! Every set prints its worst case per tolerance with its laws, pair, steps,
+//! points on RODAS4, periods, damping ratio and memory.
 
 use movable_bridge_powertrain::model::params::{BrakeLaw, Direction, DriveLaw, LoadCase, Parameters};
 use movable_bridge_powertrain::{Inputs, Simulation};
@@ -78,52 +92,90 @@ fn random_set(r: &mut Rng) -> (Parameters, Inputs) {
 const T_END: f64 = 8.0;
 const POINTS: usize = 80;
 
-/// (peak spring torque, final w1, final w2, largest speed at the points).
-fn run(p: Parameters, inputs: Inputs, tol: f64) -> (f64, f64, f64, f64) {
+/// What a run gives: (peak spring torque, final w1, final w2, largest speed
+/// at the points), and for the diagnostics its explicit pair, how many of
+/// the points RODAS4 reached, and the steps taken.
+struct Run {
+    values: (f64, f64, f64, f64),
+    pair: &'static str,
+    points_on_rodas: usize,
+    steps: u64,
+}
+
+fn run(p: Parameters, inputs: Inputs, tol: f64) -> Run {
     let mut s = Simulation::new(p, 0.0, Some(tol), inputs).unwrap();
-    let mut vmax: f64 = 0.0;
+    let (mut vmax, mut points_on_rodas) = (0.0f64, 0);
     for i in 1..=POINTS {
         s.advance(T_END * i as f64 / POINTS as f64, &mut |_| {}).unwrap_or_else(|e| panic!("tol {tol:e}: {e} for {p:?}"));
         let o = s.outputs();
         vmax = vmax.max(o.w1.abs()).max(o.w2.abs());
+        points_on_rodas += usize::from(s.stepping_method() == "RODAS4");
     }
     let o = s.outputs();
-    (o.peak_spring_torque, o.w1, o.w2, vmax)
+    Run { values: (o.peak_spring_torque, o.w1, o.w2, vmax), pair: s.method(), points_on_rodas, steps: s.stats().accepted }
 }
 
-/// The global error of a run in units of `tol`: the peak relative to the
-/// reference peak, the speeds relative to the largest speed of the run.
-fn error_in_tol(a: (f64, f64, f64, f64), r: (f64, f64, f64, f64), tol: f64) -> f64 {
+/// The global error of a run in units of `tol`: (peak relative to the
+/// reference peak, final speeds relative to the largest speed of the run).
+fn errors_in_tol(a: &Run, r: &Run, tol: f64) -> (f64, f64) {
+    let (a, r) = (a.values, r.values);
     let peak = (a.0 - r.0).abs() / r.0.max(f64::MIN_POSITIVE);
     let speed = (a.1 - r.1).abs().max((a.2 - r.2).abs()) / r.3.max(f64::MIN_POSITIVE);
-    peak.max(speed) / tol
+    (peak / tol, speed / tol)
+}
+
+fn error_in_tol(a: &Run, r: &Run, tol: f64) -> f64 {
+    let (peak, speed) = errors_in_tol(a, r, tol);
+    peak.max(speed)
+}
+
+/// One line on a set: its laws, how many periods the run spans and how
+/// many the drive line remembers, and where its error is.
+fn diagnose(case: u64, p: &Parameters, tol: f64, a: &Run, reference: &Run) -> String {
+    let (peak, speed) = errors_in_tol(a, reference, tol);
+    format!(
+        "case {case} at tol {tol:e}: peak {peak:.2} tol, speeds {speed:.2} tol; {:?}, {:?} drive, {:?} brake; {} ({} steps, {} of {POINTS} points on RODAS4); \
+         {:.1} periods, zeta {:.1e}, memory {:.1} periods",
+        p.load_case,
+        p.drive,
+        p.brake.law,
+        a.pair,
+        a.steps,
+        a.points_on_rodas,
+        T_END * p.natural_frequency() / std::f64::consts::TAU,
+        p.damping_ratio(),
+        p.memory_periods(),
+    )
 }
 
 #[test]
-#[ignore = "not yet met: see the module comment"]
 fn global_error_stays_within_ten_times_the_tolerance() {
     let env = |k: &str| std::env::var(k).ok().and_then(|s| s.parse::<u64>().ok());
     let mut rng = Rng(env("TOLERANCE_SEED").unwrap_or(0x5EED_0012) | 1);
     let cases = env("TOLERANCE_CASES").unwrap_or(60);
     let tols = [1e-5, 1e-7, 1e-9];
-    let mut worst = [0.0f64; 3];
+    let mut worst = [(0.0f64, String::new()), (0.0, String::new()), (0.0, String::new())];
     let mut failures = Vec::new();
     for case in 0..cases {
         let (p, inputs) = random_set(&mut rng);
         let reference = run(p, inputs, 1e-12);
         // The reference has converged: one decade looser agrees with it far
         // inside the tightest bound.
-        let check = error_in_tol(run(p, inputs, 1e-11), reference, 1e-9);
+        let check = error_in_tol(&run(p, inputs, 1e-11), &reference, 1e-9);
         assert!(check < 1.0, "case {case}: reference not converged ({check:.2} x 1e-9) for {p:?}");
         for (i, &tol) in tols.iter().enumerate() {
-            let e = error_in_tol(run(p, inputs, tol), reference, tol);
-            worst[i] = worst[i].max(e);
+            let a = run(p, inputs, tol);
+            let e = error_in_tol(&a, &reference, tol);
+            if e > worst[i].0 {
+                worst[i] = (e, diagnose(case, &p, tol, &a, &reference));
+            }
             if !(e <= 10.0) {
-                failures.push(format!("case {case} at tol {tol:e}: error {e:.1} tol for {p:?}, {inputs:?}"));
+                failures.push(format!("{}\n  {p:?}, {inputs:?}", diagnose(case, &p, tol, &a, &reference)));
             }
         }
     }
-    eprintln!("{cases} random sets: worst global error {:.2} / {:.2} / {:.2} tol at 1e-5 / 1e-7 / 1e-9", worst[0], worst[1], worst[2]);
+    eprintln!("{cases} random sets: worst global error {:.2} / {:.2} / {:.2} tol at 1e-5 / 1e-7 / 1e-9", worst[0].0, worst[1].0, worst[2].0);
+    worst.iter().for_each(|(_, line)| eprintln!("  worst: {line}"));
     assert!(failures.is_empty(), "{} over 10 tol:\n{}", failures.len(), failures.join("\n"));
 }
 
@@ -151,7 +203,7 @@ fn the_slip_ring_set_of_the_explorer_is_within_ten_tol() {
     p.motor.b1 = -5.5;
     let reference = run(p, Inputs::default(), 1e-12);
     for tol in [1e-5, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10] {
-        let e = error_in_tol(run(p, Inputs::default(), tol), reference, tol);
+        let e = error_in_tol(&run(p, Inputs::default(), tol), &reference, tol);
         eprintln!("slip-ring set at tol {tol:e}: {e:.2} tol");
         assert!(e <= 10.0, "tol {tol:e}: {e:.1} tol");
     }
