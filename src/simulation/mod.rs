@@ -42,17 +42,18 @@ impl Simulation {
     /// period, over as many periods as it remembers them
     /// (`Parameters::memory_periods`): beyond this many (the default set
     /// remembers 3.9) the local target shrinks in proportion, so that the
-    /// sum stays what it is over this many. Down to a floor of 1/1000, and
-    /// never below `LOCAL_TOLERANCE_FLOOR`.
+    /// sum stays what it is over this many. Down to a floor of 1/100 (an
+    /// undamped drive line remembers for ever), and never below
+    /// `LOCAL_TOLERANCE_FLOOR`.
     pub const MEMORY_PERIODS: f64 = 4.0;
-    /// The tightest local target: about 50 ulps of a state, where DOP853's
-    /// error estimate still stands above its own rounding (1e-15 asked of a
-    /// drive line that remembers 400 periods underflowed the step size).
-    pub const LOCAL_TOLERANCE_FLOOR: f64 = 1e-14;
+    /// The tightest local target, that of the tightest tolerance: 1e-14 and
+    /// 1e-15, asked of drive lines that remember hundreds of periods,
+    /// underflowed the step size (the error estimate is rounding there).
+    pub const LOCAL_TOLERANCE_FLOOR: f64 = 1e-13;
 
     /// The stepper's local error target at the requested (clamped) `rel`.
     pub fn local_tolerance(params: &Parameters, rel: f64) -> f64 {
-        let memory = (Self::MEMORY_PERIODS / params.memory_periods()).clamp(1e-3, 1.0);
+        let memory = (Self::MEMORY_PERIODS / params.memory_periods()).clamp(1e-2, 1.0);
         (rel * Self::LOCAL_TOLERANCE_FACTOR * memory).max(Self::LOCAL_TOLERANCE_FLOOR)
     }
     /// At and below this relative tolerance the 8th-order pair is used.
