@@ -72,15 +72,15 @@ impl Powertrain {
         }
     }
 
-    /// d(derivative)/dy at `y`, in the current modes.
-    pub fn jacobian(&self, y: &State) -> SMatrix<f64, N, N> {
+    /// What the Jacobian and its diagonal share: dMd/dw1, dMb/d(theta,
+    /// dtheta, w2), and the rows of dw1/dt and dw2/dt over (theta, dtheta, w2).
+    #[inline]
+    fn slopes(&self, y: &State) -> (f64, (f64, f64, f64), [f64; 3], [f64; 3]) {
         let m = &self.modes;
         let w1 = Self::w1(y);
         let (k, c) = (self.shaft.k, self.shaft.c);
-        let md = self.motor_torque(y);
         let dmd = if m.emergency_stop { 0.0 } else { self.drive.slope(m.drive_branch, w1) };
         let sliding = |v: f64| if m.brake_clipped { 0.0 } else { self.brake.slope(v) };
-        let mb = self.brake_torque(y);
         // dMb/d(theta, dtheta, w2): a function of w1 while sliding, the
         // reaction Md - Ms while held.
         let (dmb_theta, dmb_dtheta, dmb_w2) = match m.brake {
@@ -98,6 +98,26 @@ impl Powertrain {
             [(-dmb_theta - k) / self.j1, (dmd - dmb_dtheta - c) / self.j1, (dmd - dmb_w2) / self.j1]
         };
         let dw2 = if free { [k / self.j2, c / self.j2, 0.0] } else { [0.0; 3] };
+        (dmd, (dmb_theta, dmb_dtheta, dmb_w2), dw1, dw2)
+    }
+
+    /// The diagonal of `jacobian` alone, without the torques the work
+    /// integrals need (DOP853 asks it on most steps of a tight run).
+    pub fn jacobian_diagonal(&self, y: &State) -> State {
+        let (_, _, dw1, dw2) = self.slopes(y);
+        let mut d = State::zeros();
+        d[DTHETA] = dw1[1] - dw2[1];
+        d[W2] = dw2[2];
+        d
+    }
+
+    /// d(derivative)/dy at `y`, in the current modes.
+    pub fn jacobian(&self, y: &State) -> SMatrix<f64, N, N> {
+        let w1 = Self::w1(y);
+        let c = self.shaft.c;
+        let md = self.motor_torque(y);
+        let mb = self.brake_torque(y);
+        let (dmd, (dmb_theta, dmb_dtheta, dmb_w2), dw1, dw2) = self.slopes(y);
         let mut jac = SMatrix::<f64, N, N>::zeros();
         jac[(THETA, DTHETA)] = 1.0;
         jac[(PHI2, W2)] = 1.0;
@@ -171,6 +191,7 @@ mod tests {
                 let (exact, fd) = (pt.jacobian(&y), numeric(&pt, &y));
                 let scale = 1.0 + exact.amax();
                 assert!((exact - fd).amax() <= 1e-6 * scale, "{:?} {:?}:\n{exact}\n{fd}", p.drive, m);
+                assert_eq!(pt.jacobian_diagonal(&y), exact.diagonal(), "{:?} {:?}: the diagonal alone", p.drive, m);
             }
         }
     }

@@ -24,6 +24,9 @@ impl OdeSystem<N> for ModeRhs<'_> {
     fn jacobian(&self, _t: f64, y: &State, _f: &State) -> SMatrix<f64, N, N> {
         self.0.jacobian(y)
     }
+    fn jacobian_diagonal(&self, _t: f64, y: &State, _f: &State) -> State {
+        self.0.jacobian_diagonal(y)
+    }
     fn project(&self, y: &mut State) {
         self.0.hold_invariants(y)
     }

@@ -188,8 +188,8 @@ pub(crate) fn spectral_bound<const N: usize>(tol: &Tolerance<N>, jac: &nalgebra:
 /// diagonal): it sees the fast real eigenvalue of a component slaved to its
 /// own equation, a steep drive or brake curve, which Hairer's stage
 /// estimate misses (the stage differences hardly point along it).
-pub(crate) fn own_rate<const N: usize>(tol: &Tolerance<N>, jac: &nalgebra::SMatrix<f64, N, N>) -> f64 {
-    (0..N).filter(|&i| tol.in_norm[i]).map(|i| jac[(i, i)].abs()).fold(0.0, f64::max)
+pub(crate) fn own_rate<const N: usize>(tol: &Tolerance<N>, diagonal: &SVector<f64, N>) -> f64 {
+    (0..N).filter(|&i| tol.in_norm[i]).map(|i| diagonal[i].abs()).fold(0.0, f64::max)
 }
 
 /// Every pair's first check: a step from a non-finite state or derivative

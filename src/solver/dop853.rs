@@ -368,7 +368,7 @@ impl<const N: usize> Dop853<N> {
                 let deno = if deno <= 0.0 { 1.0 } else { deno };
                 let blended = h.abs() * s5 * (1.0 / (n as f64 * deno)).sqrt();
                 if blended <= 1.0 && err5 > 1.0 {
-                    let rho = *rho.get_or_insert_with(|| common::own_rate(&self.tol, &sys.jacobian(t, &y, &k1)));
+                    let rho = *rho.get_or_insert_with(|| common::own_rate(&self.tol, &sys.jacobian_diagonal(t, &y, &k1)));
                     if h.abs() * rho >= BLEND_BELOW_OWN_RATE { err5 } else { blended }
                 } else {
                     blended

@@ -404,6 +404,11 @@ pub trait OdeSystem<const N: usize> {
         }
         jac
     }
+    /// The diagonal of df/dy (DOP853 asks it to judge its error estimate);
+    /// by default that of `jacobian`.
+    fn jacobian_diagonal(&self, t: f64, y: &SVector<f64, N>, f: &SVector<f64, N>) -> SVector<f64, N> {
+        self.jacobian(t, y, f).diagonal()
+    }
     /// Put `y` back on what the system holds exactly fixed (the implicit
     /// pair calls it on every new point); by default nothing.
     fn project(&self, _y: &mut SVector<f64, N>) {}
