@@ -29,8 +29,14 @@
 //!   (109 tol at 1e-7): its hand-back test `h |J|` mixed the units of twist
 //!   and speed (omega^2 for omega) and called it stiff; now it asks the
 //!   unit-free spectral bound (`solver::rodas`).
-//! Every set prints its worst case per tolerance with its laws, pair, steps,
-//! points on RODAS4, periods, damping ratio and memory.
+//!
+//! The test prints, for the worst set at each tolerance and for every miss,
+//! its laws, pair, steps, points on RODAS4, periods, damping ratio and
+//! memory. Still missed on seeds tried (the same before the fixes): seed 19
+//! (13.9 tol at 1e-5 on the peak of a slip-ring set that runs on RODAS4,
+//! whose 3rd-order interpolant the peak is found on) and seed 23 (a
+//! slip-ring set at 1e-9 chatters between two stiff modes until the step
+//! budget is used up).
 
 use movable_bridge_powertrain::model::params::{BrakeLaw, Direction, DriveLaw, LoadCase, Parameters};
 use movable_bridge_powertrain::{Inputs, Simulation};
