@@ -16,6 +16,17 @@ use super::params::{BrakeLaw, DriveLaw, LoadCase, ParamError, Parameters};
 use nalgebra::SVector;
 
 pub const N: usize = 8;
+
+/// How far past a bound of its slip-ring branch the per-unit speed must go
+/// before the drive changes branch. A motor stalled against the closed deck
+/// rests at u = 0, exactly on the bound between standstill and the first
+/// tooth: there rounding noise alone (w1 ~ 1e-17 rad/s) crossed the bound
+/// every few 1e-14 s, a branch change each step, until the step budget was
+/// used up. Each branch's formula holds continued past its bounds
+/// (`SlipRing::torque_in`), and 1e-13 per unit is a speed error far below the
+/// tightest tolerance (about 1e-14 of a run's speeds), yet thousands of
+/// ulps of u: noise cannot cross back, and a real crossing is found as before.
+pub const BRANCH_MARGIN: f64 = 1e-13;
 pub type State = SVector<f64, N>;
 
 pub const THETA: usize = 0;
@@ -409,11 +420,11 @@ impl Powertrain {
             }
             Switch::DriveBranchUp => {
                 let (_, hi) = self.drive.ring.branch_bounds(self.modes.drive_branch);
-                hi - self.drive.per_unit_speed(w1)
+                hi + BRANCH_MARGIN - self.drive.per_unit_speed(w1)
             }
             Switch::DriveBranchDown => {
                 let (lo, _) = self.drive.ring.branch_bounds(self.modes.drive_branch);
-                self.drive.per_unit_speed(w1) - lo
+                self.drive.per_unit_speed(w1) - (lo - BRANCH_MARGIN)
             }
         }
     }
@@ -459,7 +470,7 @@ impl Powertrain {
                 let per_unit = self.drive.sign / self.drive.w_sync;
                 let (lo, hi) = range(&[(DTHETA, per_unit), (W2, per_unit)]);
                 let (b_lo, b_hi) = self.drive.ring.branch_bounds(self.modes.drive_branch);
-                if s == Switch::DriveBranchUp { b_hi - hi > 0.0 } else { lo - b_lo > 0.0 }
+                if s == Switch::DriveBranchUp { b_hi + BRANCH_MARGIN - hi > 0.0 } else { lo - (b_lo - BRANCH_MARGIN) > 0.0 }
             }
         }
     }

@@ -522,6 +522,41 @@ fn grazing_lift_off_does_not_chatter() {
     }
 }
 
+#[test]
+fn a_motor_stalled_against_the_closed_deck_rests_without_chattering() {
+    // A slip-ring motor closing the bridge lands the deck and then pushes it
+    // onto its supports at standstill torque: it comes to rest at u = 0, on
+    // the bound between standstill and the first tooth. At 1e-9 rounding
+    // noise crossed that bound every few 1e-14 s until the step budget was
+    // used up (the tolerance test's seed 23). The rest point is a closed
+    // form: J1 still, the deck on its supports, the spring carrying Mbd.
+    let mut p = Parameters {
+        direction: Direction::Closing,
+        drive: DriveLaw::SlipRing,
+        j1: 0.025978217613846888,
+        j2: 0.25881475471349413,
+        k: 10.34268032814088,
+        c: 0.12245168200746458,
+        m2: 2.830577570567361,
+        wn: 4.490058533809914,
+        w0: -15.0,
+        preloaded: false,
+        ..Parameters::default()
+    };
+    (p.motor.mst, p.motor.mbd, p.motor.sb, p.motor.b0, p.motor.b1) =
+        (1.9562540442724656, 5.391037585723197, 0.885169714842645, 3.011614931326532, -4.3891436611387835);
+    for tol in [1e-6, 1e-9, 1e-12] {
+        let mut s = sim(p, tol);
+        let branch_changes = run_to(&mut s, 10.0).iter().filter(|e| matches!(e, Event::DriveBranch { .. })).count();
+        assert!(branch_changes < 50, "tol {tol:e}: {branch_changes} branch changes");
+        assert!(s.stats().accepted < 20_000, "tol {tol:e}: {:?}", s.stats());
+        let o = s.outputs();
+        let spring = s.powertrain().shaft_torque(s.state());
+        assert!(o.w1.abs() < 1e-6 && o.w2 == 0.0, "tol {tol:e}: w1 = {}, w2 = {}", o.w1, o.w2);
+        assert!((spring + p.motor.mbd).abs() < 1e-6 * p.motor.mbd, "tol {tol:e}: spring {spring}, Mbd {}", p.motor.mbd);
+    }
+}
+
 /// Every active switching function is non-negative at every point of a fine
 /// grid: a crossing the event location missed would show up here.
 fn assert_no_missed_switch(p: Parameters, tol: f64, stop_at: Option<f64>, t_end: f64, what: &str) {

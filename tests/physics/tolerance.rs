@@ -34,9 +34,10 @@
 //! its laws, pair, steps, points on RODAS4, periods, damping ratio and
 //! memory. Still missed on seeds tried (the same before the fixes): seed 19
 //! (13.9 tol at 1e-5 on the peak of a slip-ring set that runs on RODAS4,
-//! whose 3rd-order interpolant the peak is found on) and seed 23 (a
-//! slip-ring set at 1e-9 chatters between two stiff modes until the step
-//! budget is used up).
+//! whose 3rd-order interpolant the peak is found on). Seed 23's slip-ring
+//! motor, stalled on the standstill bound, chattered there on rounding noise
+//! until the step budget ran out; fixed by `powertrain::BRANCH_MARGIN`
+//! (tests/physics/model.rs has that set).
 
 use movable_bridge_powertrain::model::params::{BrakeLaw, Direction, DriveLaw, LoadCase, Parameters};
 use movable_bridge_powertrain::{Inputs, Simulation};
