@@ -33,8 +33,9 @@
 //! The test prints, for the worst set at each tolerance and for every miss,
 //! its laws, pair, steps, points on RODAS4, periods, damping ratio and
 //! memory. Still missed on seeds tried (the same before the fixes): seed 19
-//! (13.9 tol at 1e-5 on the peak of a slip-ring set that runs on RODAS4,
-//! whose 3rd-order interpolant the peak is found on). Seed 23's slip-ring
+//! (13.9 tol at 1e-5 on the peak of a slip-ring set; born in one DOPRI5 step
+//! on the natural curve near synchronous speed whose true error was 23 times
+//! its estimate, see README.md). Seed 23's slip-ring
 //! motor, stalled on the standstill bound, chattered there on rounding noise
 //! until the step budget ran out; fixed by `powertrain::BRANCH_MARGIN`
 //! (tests/physics/model.rs has that set).
