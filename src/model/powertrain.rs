@@ -16,17 +16,6 @@ use super::params::{BrakeLaw, DriveLaw, LoadCase, ParamError, Parameters};
 use nalgebra::SVector;
 
 pub const N: usize = 8;
-
-/// How far past a bound of its slip-ring branch the per-unit speed must go
-/// before the drive changes branch. A motor stalled against the closed deck
-/// rests at u = 0, exactly on the bound between standstill and the first
-/// tooth: there rounding noise alone (w1 ~ 1e-17 rad/s) crossed the bound
-/// every few 1e-14 s, a branch change each step, until the step budget was
-/// used up. Each branch's formula holds continued past its bounds
-/// (`SlipRing::torque_in`), and 1e-13 per unit is a speed error far below the
-/// tightest tolerance (about 1e-14 of a run's speeds), yet thousands of
-/// ulps of u: noise cannot cross back, and a real crossing is found as before.
-pub const BRANCH_MARGIN: f64 = 1e-13;
 pub type State = SVector<f64, N>;
 
 pub const THETA: usize = 0;
@@ -37,6 +26,17 @@ pub const E_DRIVE: usize = 4;
 pub const E_BRAKE: usize = 5;
 pub const E_LOAD: usize = 6;
 pub const E_DAMPER: usize = 7;
+
+/// How far past a bound of its slip-ring branch the per-unit speed must go
+/// before the drive changes branch. A motor stalled against the closed deck
+/// rests at u = 0, exactly on the bound between standstill and the first
+/// tooth: there rounding noise alone (w1 ~ 1e-17 rad/s) crossed the bound
+/// every few 1e-14 s, a branch change each step, until the step budget was
+/// used up. Each branch's formula holds continued past its bounds
+/// (`SlipRing::torque_in`), and 1e-13 per unit (of the synchronous speed)
+/// is a speed error below the tightest tolerance, yet hundreds of ulps of u
+/// near 1: noise cannot cross back, and a real crossing is found as before.
+pub const BRANCH_MARGIN: f64 = 1e-13;
 
 /// Input values as the physics sees them, constant over a step.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
