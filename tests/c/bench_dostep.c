@@ -316,7 +316,7 @@ int main(int argc, char **argv) {
         /* For valgrind --tool=callgrind: n one-step runs of a case (argv[4])
          * at a tolerance (argv[5]), to t_end (argv[7], 10 s). */
         if (argc < 7) {
-            fprintf(stderr, "usage: %s count <binary.so> <guid> <case> <tol> <n>\n", argv[0]);
+            fprintf(stderr, "usage: %s count <binary.so> <guid> <case> <tol> <n> [t_end]\n", argv[0]);
             return 2;
         }
         const Case *c = case_named(argv[4]);

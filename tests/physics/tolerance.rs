@@ -8,8 +8,8 @@
 //!
 //! Its own seed (`TOLERANCE_SEED=<n>`, `TOLERANCE_CASES=<n>` explore others).
 //!
-//! Met, on the default seed and on the others tried (worst tol-multiples in
-//! README.md, "Stiff modes and events (issue 12)"). Each miss had its cause
+//! Met on the default seed and on 10 of the 11 others tried (worst
+//! tol-multiples in README.md, "Stiff modes and events (issue 12)"). Each miss had its cause
 //! in the stepper, found with per-step diagnostics (true local and dense
 //! error of every step against a fine sub-stepping, the Jacobian's
 //! eigenvalues), and fixed there; the ranges of `random_set` are those the
@@ -20,7 +20,7 @@
 //!   Hairer's stage estimate said 0.05..0.47, so the blend was used and
 //!   accepted steps whose true error was 19 times the target (blend 0.53,
 //!   5th-order estimate 93). Where the blend alone accepts, the Jacobian's
-//!   spectral bound now decides (`solver::dop853`).
+//!   diagonal now decides (`solver::dop853`, `common::own_rate`).
 //! - The errors of a lightly damped oscillation add up over the periods it
 //!   remembers (e.g. 21 tol at 1e-5 over 32 periods at zeta = 8e-3, DOPRI5,
 //!   each of its ~13 steps a period at the local target): the local target
@@ -35,10 +35,10 @@
 //! memory. Still missed on seeds tried (the same before the fixes): seed 19
 //! (13.9 tol at 1e-5 on the peak of a slip-ring set; born in one DOPRI5 step
 //! on the natural curve near synchronous speed whose true error was 23 times
-//! its estimate, see README.md). Seed 23's slip-ring
-//! motor, stalled on the standstill bound, chattered there on rounding noise
-//! until the step budget ran out; fixed by `powertrain::BRANCH_MARGIN`
-//! (tests/physics/model.rs has that set).
+//! its estimate, see README.md). Seed 23's slip-ring motor, stalled on the
+//! standstill bound, chattered there on rounding noise until the step
+//! budget ran out; fixed by `powertrain::BRANCH_MARGIN` (tests/physics/model.rs
+//! has that set).
 
 use movable_bridge_powertrain::model::params::{BrakeLaw, Direction, DriveLaw, LoadCase, Parameters};
 use movable_bridge_powertrain::{Inputs, Simulation};
