@@ -10,8 +10,23 @@ use super::params::{BrakeData, BrakeLaw};
 use std::f64::consts::FRAC_2_PI;
 
 /// The raw smoothed pulse `B(v) = (2/pi) atan(c1 v) - (2/pi) atan(c2 (v - wn)) - 1`.
+///
+/// With `a = c1 v > b = c2 (v - wn)` (every v in [0, wn], and beyond unless
+/// c2 > c1 far above wn) the difference `d = atan a - atan b` lies in
+/// (0, pi), and `tan(d - pi/2) = -cot d = -(1 + ab) / (a - b)`: then
+/// `B = (2/pi) atan(-(1 + ab) / (a - b))`, one `atan` instead of two. The
+/// law is evaluated at every rhs call of a slide, and its `atan`s were
+/// its dearest part. Near the window's edges (B = 0) this form is also the
+/// more accurate: it has no `- 1` to cancel against.
+#[inline]
 pub fn pulse(c1: f64, c2: f64, wn: f64, v: f64) -> f64 {
-    FRAC_2_PI * (c1 * v).atan() - FRAC_2_PI * (c2 * (v - wn)).atan() - 1.0
+    let (a, b) = (c1 * v, c2 * (v - wn));
+    let q = -(1.0 + a * b) / (a - b);
+    if a > b && q.is_finite() {
+        FRAC_2_PI * q.atan()
+    } else {
+        FRAC_2_PI * a.atan() - FRAC_2_PI * b.atan() - 1.0
+    }
 }
 
 /// The speeds in `[0, wn]` where dB/dv = 0.
@@ -184,6 +199,20 @@ mod tests {
         // Both endpoints lie below zero: (2/pi) atan(c wn) - 1 < 0.
         assert!(pulse(1.0, 1.0, WN, 0.0) < 0.0 && pulse(1.0, 1.0, WN, WN) < 0.0);
         assert!(((2.0 / PI) * 102.1_f64.atan() - 1.0 - pulse(1.0, 1.0, WN, WN)).abs() < 1e-15);
+    }
+
+    #[test]
+    fn one_atan_form_is_the_two_atan_formula() {
+        // Over both flanks, the plateau, either side of [0, wn], and far
+        // above wn with c2 > c1, where a <= b and the two-atan form is used.
+        for (c1, c2) in [(0.05, 0.05), (1.0, 1.0), (10.0, 10.0), (600.0, 600.0), (0.05, 10.0), (10.0, 0.05), (1.0, 2.0)] {
+            for i in -200..=2000 {
+                let v = WN * i as f64 / 400.0;
+                let two = FRAC_2_PI * (c1 * v).atan() - FRAC_2_PI * (c2 * (v - WN)).atan() - 1.0;
+                let one = pulse(c1, c2, WN, v);
+                assert!((one - two).abs() <= 4.0 * f64::EPSILON, "c1 {c1} c2 {c2} v {v}: {one} vs {two}");
+            }
+        }
     }
 
     #[test]
