@@ -38,6 +38,13 @@ pub const E_DAMPER: usize = 7;
 /// near 1: noise cannot cross back, and a real crossing is found as before.
 pub const BRANCH_MARGIN: f64 = 1e-13;
 
+/// The share of the brake's holding capacity that `Powertrain::hold_is_secure`
+/// keeps in reserve: a hold whose proved reach comes closer to the capacity
+/// than this is watched step by step, as every hold was before. At the
+/// loosest tolerance (1e-2) a step's local error is of the order of 1e-3
+/// of the torques, twenty times below it.
+pub const HOLD_PROOF_MARGIN: f64 = 0.02;
+
 /// Input values as the physics sees them, constant over a step.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Loads {
@@ -353,6 +360,18 @@ impl Powertrain {
 
     /// The switching functions of the current mode.
     pub fn switches(&self) -> SwitchSet {
+        self.switch_set(true)
+    }
+
+    /// The switching functions the event locator must watch over a step that
+    /// starts at `y`: those of the mode, less a held brake's pair where
+    /// `hold_is_secure` proves that the hold outlasts the step.
+    #[inline]
+    pub fn switches_to_watch(&self, y: &State) -> SwitchSet {
+        self.switch_set(!self.hold_is_secure(y))
+    }
+
+    fn switch_set(&self, with_hold: bool) -> SwitchSet {
         let mut set = SwitchSet::default();
         let m = &self.modes;
         match m.brake {
@@ -362,11 +381,11 @@ impl Powertrain {
                     set.push(if m.brake_clipped { Switch::PulseStarts } else { Switch::PulseEnds });
                 }
             }
-            BrakeMode::Stuck => {
+            BrakeMode::Stuck if with_hold => {
                 set.push(Switch::HoldExceededForward);
                 set.push(Switch::HoldExceededBackward);
             }
-            BrakeMode::Released => {}
+            BrakeMode::Stuck | BrakeMode::Released => {}
         }
         match m.deck {
             DeckMode::OnSupports => set.push(Switch::LiftOff),
@@ -383,6 +402,33 @@ impl Powertrain {
             }
         }
         set
+    }
+
+    /// Whether a held brake holds for the rest of the mode from `y`, proved by
+    /// the energy of the deck's oscillation about its rest point. With J1 held
+    /// and the deck free, the twist obeys `J2 x'' + c x' + k x = ML` (x =
+    /// theta, x' = dtheta), whose energy `2E = k (x - ML/k)^2 + J2 x'^2`
+    /// never grows (dE/dt = -c x'^2). The shaft torque's departure from ML,
+    /// `k (x - ML/k) + c x'`, is then at most `sqrt(2E (k + c^2/J2))` for
+    /// ever (Cauchy-Schwarz), and the motor's torque is constant, J1 being
+    /// at rest. The hold switches cannot turn negative while that bound stays
+    /// `HOLD_PROOF_MARGIN` of the capacity inside it: an exact bound on
+    /// the exact motion, which the step's interpolant follows to far less
+    /// than the margin. Checked at every step from the state reached, so
+    /// neither the integration's own drift nor new inputs escape it.
+    #[inline]
+    pub fn hold_is_secure(&self, y: &State) -> bool {
+        if self.modes.brake != BrakeMode::Stuck || self.modes.deck != DeckMode::Free {
+            return false;
+        }
+        let SpringDamper { k, c } = self.shaft;
+        let ml = self.load();
+        let offset = y[THETA] - ml / k;
+        let two_e = k * offset * offset + self.j2 * y[DTHETA] * y[DTHETA];
+        let reach_sq = two_e * (k + c * c / self.j2);
+        let gap = self.hold_capacity * (1.0 - HOLD_PROOF_MARGIN) - (self.motor_torque(y) - ml).abs();
+        // NaN anywhere fails both tests: the switches are watched.
+        gap > 0.0 && reach_sq < gap * gap
     }
 
     /// The first switching function of the current modes that is negative at

@@ -404,7 +404,7 @@ impl<S: Stepper<N>> Integration<S> {
     /// the others is sampled at `EVENT_SAMPLES` points of the step, so a
     /// crossing and back within less than that fraction of a step goes unseen.
     fn locate_event(pt: &Powertrain, y: &State, dense: &S::Dense) -> (f64, Option<Switch>) {
-        let switches = pt.switches();
+        let switches = pt.switches_to_watch(y);
         let (t0, t1) = (dense.t0(), dense.t1());
         if switches.is_empty() {
             return (t1, None);

@@ -652,3 +652,103 @@ fn closing_constant_brake_slides_backward_by_the_closed_form() {
     run_to(&mut s, 0.1);
     assert!(s.outputs().w1 < 0.0 && s.outputs().brake_torque == -p.brake.mmax);
 }
+
+/// Shaft torque of the held drive line (J1 at rest, deck free), from twist
+/// `x0` and twist rate `u0`: `J2 x'' + c x' + k x = ML` in closed form
+/// (underdamped), `Ms = k x + c x'`.
+fn held_shaft_torque(p: &Parameters, ml: f64, x0: f64, u0: f64, t: f64) -> f64 {
+    let sigma = p.c / (2.0 * p.j2);
+    let wd = (p.k / p.j2 - sigma * sigma).sqrt();
+    let a = x0 - ml / p.k;
+    let b = (u0 + sigma * a) / wd;
+    let (sin, cos, decay) = ((wd * t).sin(), (wd * t).cos(), (-sigma * t).exp());
+    let x = decay * (a * cos + b * sin);
+    let dx = decay * ((wd * b - sigma * a) * cos - (sigma * b + wd * a) * sin);
+    ml + p.k * x + p.c * dx
+}
+
+#[test]
+fn a_hold_proved_secure_is_never_exceeded_by_the_held_oscillation() {
+    use movable_bridge_powertrain::model::powertrain::{BrakeMode, Loads, DTHETA, THETA, W2};
+    // Random drive lines and held states, each with a capacity drawn around
+    // the largest net torque the closed form reaches over 30 periods: where
+    // the event locator is told the hold is secure (and stops watching it),
+    // the exact motion must stay below the capacity.
+    let mut seed = 0x9E37_79B9_7F4A_7C15u64;
+    let mut uniform = |lo: f64, hi: f64| {
+        seed ^= seed << 13;
+        seed ^= seed >> 7;
+        seed ^= seed << 17;
+        lo + (hi - lo) * (seed >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let (mut proved, mut refused) = (0, 0);
+    for _ in 0..600 {
+        let mut p = Parameters { load_case: LoadCase::BrakingAtFullSpeed, ..Parameters::default() };
+        p.k = uniform(0.2, 5.0);
+        p.j2 = uniform(0.005, 0.1);
+        p.c = uniform(0.0, 0.5) * (p.k * p.j2).sqrt(); // zeta below 1/4
+        p.m2 = uniform(-10.0, 10.0);
+        let motor_on = uniform(0.0, 1.0) < 0.3;
+        let (x0, u0) = (p.m2 / p.k + uniform(-10.0, 10.0) / p.k, uniform(-3.0, 3.0));
+        let loads = Loads { drive_torque: 0.0, load_torque: uniform(-2.0, 2.0) };
+        let ml = p.m2 + loads.load_torque;
+        let md = if motor_on { p.m1 } else { 0.0 };
+        let period = std::f64::consts::TAU / (p.k / p.j2).sqrt();
+        let reach = (0..=30_000)
+            .map(|i| (md - held_shaft_torque(&p, ml, x0, u0, 30.0 * period * i as f64 / 30_000.0)).abs())
+            .fold(0.0, f64::max);
+        p.brake.mhold = reach * uniform(0.9, 1.8);
+        let Ok((mut pt, mut y)) = Powertrain::new(&p, loads) else { continue };
+        pt.modes.emergency_stop = !motor_on;
+        pt.modes.brake = BrakeMode::Stuck;
+        (y[THETA], y[DTHETA], y[W2]) = (x0, u0, -u0);
+        assert_eq!(pt.motor_torque(&y), md);
+        if pt.hold_is_secure(&y) {
+            proved += 1;
+            assert!(reach < pt.hold_capacity, "proved, yet the net torque reaches {reach} > {} ({p:?})", pt.hold_capacity);
+        } else {
+            refused += 1;
+        }
+    }
+    eprintln!("hold proof: {proved} proved, {refused} refused");
+    assert!(proved >= 100 && refused >= 100, "{proved} proved, {refused} refused");
+}
+
+#[test]
+fn a_hold_lost_to_the_oscillations_overshoot_slips_at_the_closed_form_time() {
+    use movable_bridge_powertrain::model::powertrain::{DTHETA, THETA};
+    let held_at = |s: &mut Simulation| {
+        run_to(s, 10.0).iter().find_map(|e| if let Event::BrakeHeld { t, .. } = e { Some(*t) } else { None }).expect("held")
+    };
+    let p0 = Parameters { load_case: LoadCase::BrakingAtFullSpeed, ..Parameters::default() };
+    let t_held = held_at(&mut sim(p0, 1e-10));
+    let mut s = sim(p0, 1e-10);
+    run_to(&mut s, t_held);
+    let (x0, u0, ml) = (s.state()[THETA], s.state()[DTHETA], s.powertrain().load());
+    // The default capacity is proved to hold: the locator watches nothing.
+    run_to(&mut s, t_held + 0.5);
+    assert!(s.powertrain().hold_is_secure(s.state()), "default hold not proved");
+    // A capacity between the load and the first overshoot of the shaft
+    // torque: the hold survives the stop and is lost at the overshoot.
+    let ms = |t: f64| held_shaft_torque(&p0, ml, x0, u0, t);
+    let wd = (p0.k / p0.j2).sqrt();
+    let grid = |i: usize| std::f64::consts::TAU / wd * i as f64 / 10_000.0;
+    let first_peak = (0..=10_000).map(|i| ms(grid(i))).fold(f64::MIN, f64::max);
+    let mut p = p0;
+    p.brake.mhold = 0.5 * (ml.abs() + first_peak);
+    assert!(p.brake.mhold > ms(0.0).abs() && p.brake.mhold > ml.abs());
+    // Closed-form slip time: the first grid cell where Ms passes Mhold, bisected.
+    let i = (0..10_000).find(|&i| ms(grid(i + 1)) >= p.brake.mhold).expect("crosses");
+    let (mut a, mut b) = (grid(i), grid(i + 1));
+    for _ in 0..60 {
+        let m = 0.5 * (a + b);
+        if ms(m) >= p.brake.mhold { b = m } else { a = m }
+    }
+    let t_slip_exact = t_held + b;
+    let mut s = sim(p, 1e-10);
+    let events = run_to(&mut s, t_slip_exact + 0.5);
+    let slip = events.iter().find_map(|e| if let Event::BrakeSlips { t, forward } = e { Some((*t, *forward)) } else { None });
+    let (t_slip, forward) = slip.unwrap_or_else(|| panic!("no slip: {events:?}"));
+    assert!(!forward, "the shaft pushes J1 back");
+    assert!((t_slip - t_slip_exact).abs() < 1e-6, "slip at {t_slip}, closed form {t_slip_exact}");
+}
