@@ -360,7 +360,7 @@ impl Powertrain {
 
     /// The switching functions of the current mode.
     pub fn switches(&self) -> SwitchSet {
-        self.switch_set(true)
+        self.switch_set(None)
     }
 
     /// The switching functions the event locator must watch over a step that
@@ -368,10 +368,12 @@ impl Powertrain {
     /// `hold_is_secure` proves that the hold outlasts the step.
     #[inline]
     pub fn switches_to_watch(&self, y: &State) -> SwitchSet {
-        self.switch_set(!self.hold_is_secure(y))
+        self.switch_set(Some(y))
     }
 
-    fn switch_set(&self, with_hold: bool) -> SwitchSet {
+    /// The mode's switches; with the step's start `y`, less a hold proved secure.
+    #[inline(always)]
+    fn switch_set(&self, step_from: Option<&State>) -> SwitchSet {
         let mut set = SwitchSet::default();
         let m = &self.modes;
         match m.brake {
@@ -381,7 +383,8 @@ impl Powertrain {
                     set.push(if m.brake_clipped { Switch::PulseStarts } else { Switch::PulseEnds });
                 }
             }
-            BrakeMode::Stuck if with_hold => {
+            // Asked only when held: the proof costs the other modes nothing.
+            BrakeMode::Stuck if !step_from.is_some_and(|y| self.hold_is_secure(y)) => {
                 set.push(Switch::HoldExceededForward);
                 set.push(Switch::HoldExceededBackward);
             }
