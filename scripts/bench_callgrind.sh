@@ -49,6 +49,8 @@ if [ "${1:-}" = cases ]; then
   printf "%-11s %6s" case tol
   for i in "${!libs[@]}"; do printf " | %12s %8s" "binary $i" "/plain"; done
   echo
+  # Kept for the stiff targets' ratios below: the default braking and opening runs at 1e-6.
+  declare -A braking=() opening=()
   for tol in 1e-6 1e-10; do
     declare -A plain=()
     for c in plain slipring smoothed constbrake opening squirrel; do
@@ -56,6 +58,8 @@ if [ "${1:-}" = cases ]; then
       for i in "${!libs[@]}"; do
         n=$(ccount "${libs[$i]}" "$c" "$tol")
         [ "$c" = plain ] && plain[$i]=$n
+        [ "$c/$tol" = smoothed/1e-6 ] && braking[$i]=$n
+        [ "$c/$tol" = opening/1e-6 ] && opening[$i]=$n
         printf " | %12d %7.3fx" "$n" "$(awk -v a="$n" -v b="${plain[$i]}" 'BEGIN { print a / b }')"
       done
       echo
@@ -63,14 +67,15 @@ if [ "${1:-}" = cases ]; then
   done
   # A stiff run before issue 12 takes ~1 s, ~1 min under callgrind: SKIP_STIFF=1 skips these.
   if [ -z "${SKIP_STIFF:-}" ]; then
-    echo "Stiff targets: instructions per run, and the ratio to the default braking / the 10 s opening run"
-    for row in "smoothed 1e-6 10 default braking" "steep 1e-5 10 steep brake" "opening 1e-6 10 opening" "opening 1e-6 1e6 opening, 1e6 s"; do
-      read -r c tol t_end label <<< "$row"
+    echo "Stiff targets: instructions per run, and the ratio to the default braking (smoothed, 1e-6) / the 10 s opening (1e-6) run of the table"
+    # The references are the table's runs above (one 10 s step each), not counted again.
+    for row in "steep 1e-5 10 braking steep brake" "opening 1e-6 1e6 opening opening, 1e6 s"; do
+      read -r c tol t_end ref label <<< "$row"
       printf "%-24s %6s" "$label" "$tol"
       for i in "${!libs[@]}"; do
         n=$(ccount "${libs[$i]}" "$c" "$tol" "$t_end")
-        case "$c/$t_end" in smoothed/*) ref[$i]=$n;; opening/10) ref[$i]=$n;; esac
-        printf " | %12d %7.2fx" "$n" "$(awk -v a="$n" -v b="${ref[$i]}" 'BEGIN { print a / b }')"
+        if [ "$ref" = braking ]; then r=${braking[$i]}; else r=${opening[$i]}; fi
+        printf " | %12d %7.2fx" "$n" "$(awk -v a="$n" -v b="$r" 'BEGIN { print a / b }')"
       done
       echo
     done

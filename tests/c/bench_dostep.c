@@ -207,7 +207,6 @@ static const Case events[] = {
     {"braking, constant", 2, {1, 19}, {3, 1}, 0, {0}, {0}},
 };
 static const Case squirrel = {"opening, squirrel cage", 1, {3}, {2}, 0, {0}, {0}};
-static const Case braking = {"braking, smoothed (default)", 1, {1}, {3}, 0, {0}, {0}};
 static const Case steep = {"braking, steep: J1 = 0.0126, c1 = 600", 1, {1}, {3}, 2, {4, 22}, {0.0126, 600.0}};
 
 /* A case of section E by its short name, for `count`. */
@@ -221,7 +220,8 @@ static const Case *case_named(const char *name) {
 }
 
 static int issue12(int reps) {
-    const Case opening = {"opening, constant", 0, {0}, {0}, 0, {0}, {0}};
+    /* The stiff targets' references: the default braking and opening runs. */
+    const Case *braking = &events[1], *opening = &cases[0];
     int st;
     double mk;
 
@@ -270,13 +270,13 @@ static int issue12(int reps) {
         printf("%-40s %7.1f us %8.2f %8.2f\n", events[i].name, t * 1e6, t / t_plain, t / t_floor);
     }
     printf("\nStiff modes (one fmi2DoStep per run, best of %d)\n", reps);
-    double t_brake = one_step(&braking, 1e-6, 10.0, reps, &st, 204, &mk);
+    double t_brake = one_step(braking, 1e-6, 10.0, reps, &st, 204, &mk);
     double t_steep = one_step(&steep, 1e-5, 10.0, reps, &st, 204, &mk);
     printf("%-46s %9.1f us\n", "default braking run, 10 s, tol 1e-6", t_brake * 1e6);
     printf("%-46s %9.1f us  = %.2f x the default braking run (status %d)\n", "steep brake, 10 s, tol 1e-5", t_steep * 1e6,
            t_steep / t_brake, st);
-    double t_open = one_step(&opening, 1e-6, 10.0, reps, &st, 204, &mk);
-    double t_long = one_step(&opening, 1e-6, 1e6, reps, &st, 204, &mk);
+    double t_open = one_step(opening, 1e-6, 10.0, reps, &st, 204, &mk);
+    double t_long = one_step(opening, 1e-6, 1e6, reps, &st, 204, &mk);
     printf("%-46s %9.1f us\n", "opening run, 10 s, tol 1e-6", t_open * 1e6);
     printf("%-46s %9.1f us  = %.2f x the 10 s opening run (status %d: %s)\n", "opening run, 1e6 s in one step", t_long * 1e6,
            t_long / t_open, st, st == 0 ? "fmi2OK" : "not fmi2OK");
