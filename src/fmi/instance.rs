@@ -263,10 +263,12 @@ impl Instance {
         Status::Ok
     }
 
-    /// A run on the current values; `Simulation::new` validates the parameters.
+    /// A run on the current values, for the experiment's stop time if one was
+    /// declared (steps past it are refused); `Simulation` validates the parameters.
     fn new_simulation(run: &Session) -> Result<Simulation, ParamError> {
-        let tolerance = run.experiment.tolerance.or(Some(DEFAULT_TOLERANCE));
-        Simulation::new(run.params, run.experiment.start_time, tolerance, run.inputs)
+        let e = &run.experiment;
+        let tolerance = e.tolerance.or(Some(DEFAULT_TOLERANCE));
+        Simulation::with_stop_time(run.params, e.start_time, e.stop_time, tolerance, run.inputs)
     }
 
     /// Ends initialization in `next` (FMI 3.0 with eventModeUsed: Event Mode).
@@ -793,6 +795,17 @@ mod tests {
         assert_eq!(inst.enter(Function::GetReal), Err(Status::Fatal));
         assert_eq!(inst.enter(Function::Reset), Err(Status::Fatal));
         assert_eq!(inst.enter(Function::FreeInstance), Ok(()));
+    }
+
+    #[test]
+    fn the_experiments_stop_time_reaches_the_run() {
+        for (stop, length) in [(Some(12.5), Some(10.0)), (None, None)] {
+            let mut inst = instance();
+            assert_eq!(inst.calling(Function::SetupExperiment).setup_experiment(None, 2.5, stop), Status::Ok);
+            assert_eq!(inst.calling(Function::EnterInitializationMode).enter_initialization_mode(), Status::Ok);
+            assert_eq!(inst.calling(Function::ExitInitializationMode).exit_initialization_mode(Phase::StepComplete), Status::Ok);
+            assert_eq!(inst.run.sim.as_ref().expect("a run").run_length(), length, "stopTime {stop:?}");
+        }
     }
 
     #[test]

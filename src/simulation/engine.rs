@@ -156,6 +156,10 @@ pub(super) struct Integration<S: Stepper<N>> {
     /// The relative tolerance asked for (clamped), and what the stepper uses.
     pub(super) rel_tol: f64,
     pub(super) tol: Tolerance<N>,
+    /// The length of run it was set up for (stop time - start time, when
+    /// declared): it caps the memory the local target is sized for, so a
+    /// snapshot carries it.
+    pub(super) run_length: Option<f64>,
     pub(super) h_max: f64,
     /// Communication time and the state there.
     pub(super) t: f64,
@@ -185,11 +189,11 @@ pub(super) enum Engine {
 
 impl Engine {
     /// The pair is chosen by the tolerance (see `Simulation::HIGH_ORDER_BELOW`).
-    pub(super) fn new(params: Parameters, start_time: f64, rel: f64, inputs: Inputs) -> Result<Self, crate::ParamError> {
+    pub(super) fn new(params: Parameters, start_time: f64, run_length: Option<f64>, rel: f64, inputs: Inputs) -> Result<Self, crate::ParamError> {
         Ok(if rel <= Simulation::HIGH_ORDER_BELOW {
-            Engine::Dop853(Box::new(Integration::new(params, start_time, rel, inputs)?))
+            Engine::Dop853(Box::new(Integration::new(params, start_time, run_length, rel, inputs)?))
         } else {
-            Engine::Dopri5(Box::new(Integration::new(params, start_time, rel, inputs)?))
+            Engine::Dopri5(Box::new(Integration::new(params, start_time, run_length, rel, inputs)?))
         })
     }
 }
@@ -212,7 +216,7 @@ macro_rules! with_run {
 pub(super) use with_run;
 
 impl<S: Stepper<N>> Integration<S> {
-    pub(super) fn new(params: Parameters, start_time: f64, rel: f64, inputs: Inputs) -> Result<Self, crate::ParamError> {
+    pub(super) fn new(params: Parameters, start_time: f64, run_length: Option<f64>, rel: f64, inputs: Inputs) -> Result<Self, crate::ParamError> {
         let loads = Loads { drive_torque: inputs.drive_torque, load_torque: inputs.load_torque };
         let (pt, y) = Powertrain::new(&params, loads)?;
         let omega = params.natural_frequency();
@@ -220,7 +224,7 @@ impl<S: Stepper<N>> Integration<S> {
         // The stepper aims at a tenth of the requested tolerance per step, less
         // on a drive line that remembers its errors long (lightly damped), so
         // that the error accumulated over its memory stays within it.
-        let local = Simulation::local_tolerance(&params, rel);
+        let local = Simulation::local_tolerance(&params, rel, run_length);
         let tol = Tolerance { rel: local, abs: scale * local, in_norm: [true, true, true, true, false, false, false, false] };
         // At most an eighth of the natural period per step: the switching
         // functions and the twist extrema are sampled inside each step.
@@ -232,6 +236,7 @@ impl<S: Stepper<N>> Integration<S> {
             params,
             pt,
             rel_tol: rel,
+            run_length,
             tol,
             h_max,
             t: start_time,

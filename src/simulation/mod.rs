@@ -44,16 +44,20 @@ impl Simulation {
     /// remembers 3.9) the local target shrinks in proportion, so that the
     /// sum stays what it is over this many. Down to a floor of 1/100 (an
     /// undamped drive line remembers for ever), and never below
-    /// `LOCAL_TOLERANCE_FLOOR`.
+    /// `LOCAL_TOLERANCE_FLOOR`. A run with a declared stop time remembers
+    /// no more periods than it lasts (periods of the coupled oscillation,
+    /// the fastest, so that the count errs on the long side).
     pub const MEMORY_PERIODS: f64 = 4.0;
     /// The tightest local target, that of the tightest tolerance: 1e-14 and
     /// 1e-15, asked of drive lines that remember hundreds of periods,
     /// underflowed the step size (the error estimate is rounding there).
     pub const LOCAL_TOLERANCE_FLOOR: f64 = 1e-13;
 
-    /// The stepper's local error target at the requested (clamped) `rel`.
-    pub fn local_tolerance(params: &Parameters, rel: f64) -> f64 {
-        let memory = (Self::MEMORY_PERIODS / params.memory_periods()).clamp(1e-2, 1.0);
+    /// The stepper's local error target at the requested (clamped) `rel`,
+    /// for a run of `run_length` seconds if that is known.
+    pub fn local_tolerance(params: &Parameters, rel: f64, run_length: Option<f64>) -> f64 {
+        let run_periods = run_length.map_or(f64::INFINITY, |len| len * params.natural_frequency() / std::f64::consts::TAU);
+        let memory = (Self::MEMORY_PERIODS / params.memory_periods().min(run_periods)).clamp(1e-2, 1.0);
         (rel * Self::LOCAL_TOLERANCE_FACTOR * memory).max(Self::LOCAL_TOLERANCE_FLOOR)
     }
     /// At and below this relative tolerance the 8th-order pair is used.
@@ -65,10 +69,37 @@ impl Simulation {
     /// 3e-6 DOPRI5 is faster in 11 of 12 (+22 % wall for DOP853).
     pub const HIGH_ORDER_BELOW: f64 = 5e-7;
 
-    /// Validates the parameters and sets up the load case at `start_time`.
+    /// Validates the parameters and sets up the load case at `start_time`,
+    /// for a run of unknown length.
     pub fn new(
         params: Parameters,
         start_time: f64,
+        rel_tol: Option<f64>,
+        inputs: Inputs,
+    ) -> Result<Self, crate::ParamError> {
+        Self::with_stop_time(params, start_time, None, rel_tol, inputs)
+    }
+
+    /// As `new`, for a run that ends at `stop_time` (the experiment's, when the
+    /// importer declares one; ignored unless finite and not before
+    /// `start_time`). A lightly damped drive line then sizes its local error
+    /// target for the periods the run lasts, not for a memory without end.
+    /// Advancing past the stop time works, with the target of the shorter run.
+    pub fn with_stop_time(
+        params: Parameters,
+        start_time: f64,
+        stop_time: Option<f64>,
+        rel_tol: Option<f64>,
+        inputs: Inputs,
+    ) -> Result<Self, crate::ParamError> {
+        let run_length = stop_time.map(|s| s - start_time).filter(|len| len.is_finite() && *len >= 0.0);
+        Self::for_run_length(params, start_time, run_length, rel_tol, inputs)
+    }
+
+    fn for_run_length(
+        params: Parameters,
+        start_time: f64,
+        run_length: Option<f64>,
         rel_tol: Option<f64>,
         inputs: Inputs,
     ) -> Result<Self, crate::ParamError> {
@@ -76,7 +107,7 @@ impl Simulation {
             .filter(|r| r.is_finite() && *r > 0.0)
             .unwrap_or(Self::DEFAULT_TOLERANCE)
             .clamp(Self::TOLERANCE_RANGE.0, Self::TOLERANCE_RANGE.1);
-        let engine = Engine::new(params, start_time, rel, inputs)?;
+        let engine = Engine::new(params, start_time, run_length, rel, inputs)?;
         Ok(Simulation { engine })
     }
 
@@ -92,6 +123,14 @@ impl Simulation {
     /// The relative tolerance in use (after clamping).
     pub fn tolerance(&self) -> f64 {
         with_run!(self, r => r.rel_tol)
+    }
+    /// The length of run (stop time - start time) it was set up for, if declared.
+    pub fn run_length(&self) -> Option<f64> {
+        with_run!(self, r => r.run_length)
+    }
+    /// The stepper's local error target (see `local_tolerance`).
+    pub fn local_target(&self) -> f64 {
+        with_run!(self, r => r.tol.rel)
     }
     /// The explicit Runge-Kutta pair of this tolerance.
     pub fn method(&self) -> &'static str {
@@ -149,8 +188,8 @@ impl Simulation {
     }
     /// Restores a state written by `serialize`; refuses other parameters.
     pub fn deserialize(bytes: &[u8], expected: &Parameters) -> Result<Self, StateError> {
-        let rel = snapshot::peek_tolerance(bytes, expected)?;
-        let mut sim = Simulation::new(*expected, 0.0, Some(rel), Inputs::default())
+        let (rel, run_length) = snapshot::peek_tolerance(bytes, expected)?;
+        let mut sim = Simulation::for_run_length(*expected, 0.0, run_length, Some(rel), Inputs::default())
             .map_err(|_| StateError::Corrupt { what: "parameters are invalid" })?;
         with_run!(mut sim, r => snapshot::read(bytes, r))?;
         Ok(sim)

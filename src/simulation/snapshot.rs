@@ -14,7 +14,8 @@ use std::fmt;
 
 const TAG: &[u8; 4] = b"MBPT";
 /// 2: the method in use (explicit pair or RODAS4) and the stiffness watch.
-pub(super) const VERSION: u32 = 2;
+/// 3: the length of run it was set up for (it sizes the local error target).
+pub(super) const VERSION: u32 = 3;
 const HEADER: usize = 4 + 4 + 8;
 
 const SWITCHES: [Switch; 9] = [
@@ -156,6 +157,8 @@ where
         w.f(v);
     }
     w.f(s.rel_tol);
+    w.b(s.run_length.is_some());
+    w.f(s.run_length.unwrap_or(0.0));
     w.f(f64::from(E::ORDER));
     w.f(s.t);
     w.v(&s.y);
@@ -238,8 +241,9 @@ fn decode_event(r: &mut WordReader) -> Result<Event, StateError> {
 }
 
 /// Checks the header and the parameters; returns the recorded tolerance,
-/// which decides the pair the run is restored into.
-pub(super) fn peek_tolerance(bytes: &[u8], expected: &Parameters) -> Result<f64, StateError> {
+/// which decides the pair the run is restored into, and the run's length,
+/// which with it decides the local error target.
+pub(super) fn peek_tolerance(bytes: &[u8], expected: &Parameters) -> Result<(f64, Option<f64>), StateError> {
     let mut r = header(bytes)?;
     for (name, value) in expected.named_values() {
         if r.f()?.to_bits() != value.to_bits() {
@@ -250,7 +254,12 @@ pub(super) fn peek_tolerance(bytes: &[u8], expected: &Parameters) -> Result<f64,
     if !(Simulation::TOLERANCE_RANGE.0..=Simulation::TOLERANCE_RANGE.1).contains(&rel) {
         return Err(StateError::Corrupt { what: "tolerance" });
     }
-    Ok(rel)
+    let declared = r.b("run length flag")?;
+    let length = r.finite("run length")?;
+    if length < 0.0 || (!declared && length != 0.0) {
+        return Err(StateError::Corrupt { what: "run length" });
+    }
+    Ok((rel, declared.then_some(length)))
 }
 
 fn header(bytes: &[u8]) -> Result<WordReader<'_>, StateError> {
@@ -285,7 +294,9 @@ where
     for _ in run.params.named_values() {
         r.f()?;
     }
-    r.f()?; // tolerance, checked by peek_tolerance
+    r.f()?; // tolerance and run length, read by peek_tolerance
+    r.f()?;
+    r.f()?;
     if r.f()? != f64::from(E::ORDER) {
         return Err(StateError::Corrupt { what: "Runge-Kutta pair does not match the tolerance" });
     }

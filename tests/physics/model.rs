@@ -376,10 +376,11 @@ fn poke(bytes: &[u8], index: usize, value: f64) -> Vec<u8> {
 #[test]
 fn snapshot_refuses_modes_that_contradict_the_state() {
     use movable_bridge_powertrain::simulation::StateError;
-    // Word layout after the 24 parameters: tolerance, order, t, y[8],
-    // 3 inputs, peak, peak time, impact energy, then the modes: emergency
-    // stop, brake mode, clipping, deck, branch kind, branch index.
-    let modes = 24 + 2 + 1 + 8 + 3 + 3;
+    // Word layout after the 24 parameters: tolerance, run length (flag and
+    // value), order, t, y[8], 3 inputs, peak, peak time, impact energy, then
+    // the modes: emergency stop, brake mode, clipping, deck, branch kind,
+    // branch index.
+    let modes = 24 + 2 + 2 + 1 + 8 + 3 + 3;
     let p = Parameters { drive: DriveLaw::SlipRing, ..Parameters::default() };
     let mut s = sim(p, 1e-6);
     run_to(&mut s, 0.3);
@@ -394,7 +395,7 @@ fn snapshot_refuses_modes_that_contradict_the_state() {
     corrupt(poke(&bytes, modes + 5, 2.0), "saw-tooth 2 at u well below 2 / b0");
     corrupt(poke(&bytes, modes + 5, 1e9), "tooth index beyond the last tooth");
     corrupt(poke(&bytes, modes + 2, 1.0), "clipping without a sliding smoothed brake");
-    corrupt(poke(&bytes, 24 + 2 + 1 + 8 + 3, -1.0), "negative peak");
+    corrupt(poke(&bytes, 24 + 2 + 2 + 1 + 8 + 3, -1.0), "negative peak");
 }
 
 #[test]
@@ -751,4 +752,66 @@ fn a_hold_lost_to_the_oscillations_overshoot_slips_at_the_closed_form_time() {
     let (t_slip, forward) = slip.unwrap_or_else(|| panic!("no slip: {events:?}"));
     assert!(!forward, "the shaft pushes J1 back");
     assert!((t_slip - t_slip_exact).abs() < 1e-6, "slip at {t_slip}, closed form {t_slip_exact}");
+}
+
+/// Max deviation of the spring torque from `truth` on a grid of 1000
+/// points over [0, t_end], and the rhs evaluations the run took.
+fn error_and_work(mut s: Simulation, t_end: f64, truth: impl Fn(f64) -> f64) -> (f64, u64) {
+    let mut err = 0.0f64;
+    for i in 1..=1000 {
+        let t = t_end * i as f64 / 1000.0;
+        run_to(&mut s, t);
+        err = err.max((s.outputs().spring_torque - truth(t)).abs());
+    }
+    (err, s.stats().rhs_evals)
+}
+
+#[test]
+fn an_undamped_run_with_a_stop_time_keeps_its_tolerance_for_less_work() {
+    // Undamped, the drive line remembers every error for ever; a run that
+    // declares its stop time sizes the local target for the 9.5 periods it
+    // lasts. Against Eq. 10, relative to the peak (Eq. 12): within 10 tol.
+    let p = Parameters { c: 0.0, ..Parameters::default() };
+    let x = exact(&p);
+    let ma = p.m1 - p.m2;
+    let truth = move |t: f64| p.m2 + x.e * ma * (1.0 - (x.omega * t).cos());
+    let peak = p.m2 + 2.0 * x.e * ma;
+    let periods = 10.0 * x.omega / std::f64::consts::TAU;
+    for tol in [1e-5, 1e-7, 1e-9] {
+        let declared = Simulation::with_stop_time(p, 0.0, Some(10.0), Some(tol), Inputs::default()).unwrap();
+        let open = sim(p, tol);
+        // The local target: a tenth of tol, times 4 / (periods of the run)
+        // instead of the floor of 1/100 for a memory without end.
+        assert!((declared.local_target() - tol * 0.1 * 4.0 / periods).abs() <= 1e-12 * tol, "{}", declared.local_target());
+        assert!((open.local_target() - tol * 0.1 * 1e-2).abs() <= 1e-12 * tol, "{}", open.local_target());
+        let (err_declared, work_declared) = error_and_work(declared, 10.0, truth);
+        let (err_open, work_open) = error_and_work(open, 10.0, truth);
+        eprintln!(
+            "undamped opening, tol {tol:e}: stop time declared {:.2} tol, {work_declared} rhs; not declared {:.2} tol, {work_open} rhs",
+            err_declared / peak / tol,
+            err_open / peak / tol
+        );
+        assert!(err_declared <= 10.0 * tol * peak, "tol {tol:e}: {err_declared:.2e} N.m");
+        assert!(work_declared < work_open, "tol {tol:e}: {work_declared} rhs against {work_open}");
+    }
+}
+
+#[test]
+fn a_snapshot_keeps_the_run_length_it_was_set_up_for() {
+    use movable_bridge_powertrain::simulation::StateError;
+    let p = Parameters { c: 0.0, ..Parameters::default() };
+    let mut a = Simulation::with_stop_time(p, 1.0, Some(11.0), Some(1e-7), Inputs::default()).unwrap();
+    run_to(&mut a, 3.21);
+    let mut bytes = Vec::new();
+    a.serialize(&mut bytes);
+    let mut b = Simulation::deserialize(&bytes, &p).expect("own state");
+    assert_eq!((b.run_length(), b.local_target()), (Some(10.0), a.local_target()));
+    run_to(&mut a, 9.0);
+    run_to(&mut b, 9.0);
+    assert_eq!(a.outputs(), b.outputs(), "continuation bit for bit");
+    // Words 25 and 26 after the header: the run length's flag and value.
+    for (flag, value) in [(1.0, -1.0), (0.0, 10.0), (0.5, 10.0), (1.0, f64::NAN)] {
+        let bad = poke(&poke(&bytes, 25, flag), 26, value);
+        assert!(matches!(Simulation::deserialize(&bad, &p), Err(StateError::Corrupt { .. })), "flag {flag}, length {value} accepted");
+    }
 }

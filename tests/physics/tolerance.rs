@@ -111,7 +111,12 @@ struct Run {
 }
 
 fn run(p: Parameters, inputs: Inputs, tol: f64) -> Run {
-    let mut s = Simulation::new(p, 0.0, Some(tol), inputs).unwrap();
+    run_declared(p, inputs, tol, None)
+}
+
+/// As `run`, with the stop time declared (or not) as an importer would.
+fn run_declared(p: Parameters, inputs: Inputs, tol: f64, stop_time: Option<f64>) -> Run {
+    let mut s = Simulation::with_stop_time(p, 0.0, stop_time, Some(tol), inputs).unwrap();
     let (mut vmax, mut points_on_rodas) = (0.0f64, 0);
     for i in 1..=POINTS {
         s.advance(T_END * i as f64 / POINTS as f64, &mut |_| {}).unwrap_or_else(|e| panic!("tol {tol:e}: {e} for {p:?}"));
@@ -215,4 +220,36 @@ fn the_slip_ring_set_of_the_explorer_is_within_ten_tol() {
         eprintln!("slip-ring set at tol {tol:e}: {e:.2} tol");
         assert!(e <= 10.0, "tol {tol:e}: {e:.1} tol");
     }
+}
+
+/// A declared stop time caps the memory the local target is sized for
+/// (`Simulation::local_tolerance`): lightly damped and undamped sets, which
+/// remember their errors beyond the 8 s run, must keep the 10 tol bound with
+/// the looser target it gives them.
+#[test]
+fn a_declared_stop_time_keeps_lightly_damped_runs_within_ten_tol() {
+    let mut rng = Rng(0x5EED_0013);
+    let tols = [1e-5, 1e-7, 1e-9];
+    let (mut worst, mut failures) = ([0.0f64; 3], Vec::new());
+    for case in 0..30 {
+        let (mut p, inputs) = random_set(&mut rng);
+        // Many periods in the run, where errors pile up: 15 to 60 in 8 s.
+        let omega = std::f64::consts::TAU * rng.uniform(15.0, 60.0) / T_END;
+        p.k = omega * omega / (1.0 / p.j1 + 1.0 / p.j2);
+        p.c = if case % 3 == 0 { 0.0 } else { rng.log_uniform(1e-4, 1e-2) };
+        if p.validate().is_err() {
+            continue;
+        }
+        let reference = run(p, inputs, 1e-12);
+        for (i, &tol) in tols.iter().enumerate() {
+            let a = run_declared(p, inputs, tol, Some(T_END));
+            let e = error_in_tol(&a, &reference, tol);
+            worst[i] = worst[i].max(e);
+            if !(e <= 10.0) {
+                failures.push(format!("{}\n  {p:?}, {inputs:?}", diagnose(case, &p, tol, &a, &reference)));
+            }
+        }
+    }
+    eprintln!("30 lightly damped sets, stop time declared: worst {:.2} / {:.2} / {:.2} tol at 1e-5 / 1e-7 / 1e-9", worst[0], worst[1], worst[2]);
+    assert!(failures.is_empty(), "{} over 10 tol:\n{}", failures.len(), failures.join("\n"));
 }
