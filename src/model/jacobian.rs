@@ -17,7 +17,27 @@ impl SquirrelCage {
     }
 }
 
+impl SquirrelCage {
+    /// A bound on |slope| at every slip: |a1 s| <= r (s^2 + a0) with
+    /// r = |a1| / (2 sqrt a0) < 1 (no pole), so the denominator is at least
+    /// (1 - r)(s^2 + a0) >= (1 - r) |a0 - s^2|, and |slope| <= |b| /
+    /// ((1 - r)^2 (s^2 + a0)) <= |b| / ((1 - r)^2 a0).
+    pub fn slope_bound(&self) -> f64 {
+        let q = 1.0 - self.a1.abs() / (2.0 * self.a0.sqrt());
+        self.b.abs() / (q * q * self.a0)
+    }
+}
+
 impl SlipRing {
+    /// A bound on |slope_in(branch, u)| at every u.
+    pub fn slope_bound_in(&self, branch: SlipRingBranch) -> f64 {
+        match branch {
+            SlipRingBranch::Standstill => 0.0,
+            SlipRingBranch::Sawtooth(_) => (self.b1 * self.b0).abs(),
+            SlipRingBranch::Natural => self.cage.slope_bound(),
+        }
+    }
+
     /// d/du of `torque_in(branch, u)`.
     pub fn slope_in(&self, branch: SlipRingBranch, u: f64) -> f64 {
         match branch {
@@ -40,7 +60,27 @@ impl Drive {
     }
 }
 
+impl Drive {
+    /// A bound on |slope(branch, w1)| at every w1.
+    pub fn slope_bound(&self, branch: SlipRingBranch) -> f64 {
+        match self.law {
+            DriveLaw::Constant | DriveLaw::External => 0.0,
+            DriveLaw::SquirrelCage => self.cage.slope_bound() / self.w_sync,
+            DriveLaw::SlipRing => self.ring.slope_bound_in(branch) / self.w_sync,
+        }
+    }
+}
+
 impl BrakeCurve {
+    /// A bound on |slope(v)| at every v: c1 / (1 + a^2) and c2 / (1 + b^2)
+    /// both lie in [0, c_i], so their difference in [-c2, c1].
+    pub fn slope_bound(&self) -> f64 {
+        match self.law {
+            BrakeLaw::Constant => 0.0,
+            BrakeLaw::Smoothed => (self.scale * FRAC_2_PI).abs() * self.c1.max(self.c2),
+        }
+    }
+
     /// d/dv of `unclipped(v)`.
     pub fn slope(&self, v: f64) -> f64 {
         match self.law {
@@ -74,7 +114,7 @@ impl Powertrain {
 
     /// What the Jacobian and its diagonal share: dMd/dw1, dMb/d(theta,
     /// dtheta, w2), and the rows of dw1/dt and dw2/dt over (theta, dtheta, w2).
-    #[inline]
+    #[inline(always)]
     fn slopes(&self, y: &State) -> (f64, (f64, f64, f64), [f64; 3], [f64; 3]) {
         let m = &self.modes;
         let w1 = Self::w1(y);
@@ -109,6 +149,32 @@ impl Powertrain {
         d[DTHETA] = dw1[1] - dw2[1];
         d[W2] = dw2[2];
         d
+    }
+
+    /// `max |J_ii|` over the diagonal, without building it: of its entries
+    /// only dtheta's can be nonzero (theta and phi2 change with the speeds,
+    /// dw2/dt does not depend on w2). The pairs ask it on many steps.
+    #[inline]
+    pub fn own_rate(&self, y: &State) -> f64 {
+        let (_, _, dw1, dw2) = self.slopes(y);
+        (dw1[1] - dw2[1]).abs()
+    }
+
+    /// A bound on `own_rate` at every state in the current modes, from the
+    /// laws' bounds on their slopes, a hair above it (so that rounding in
+    /// `own_rate` cannot cross it): (|dMd/dw1| + |dMb/dw1| + c) / J1 + c / J2.
+    pub fn own_rate_bound(&self) -> f64 {
+        let m = &self.modes;
+        let dmd = if m.emergency_stop { 0.0 } else { self.drive.slope_bound(m.drive_branch) };
+        let dmb = match m.brake {
+            BrakeMode::Released | BrakeMode::Stuck => 0.0,
+            BrakeMode::Forward | BrakeMode::Backward if m.brake_clipped => 0.0,
+            BrakeMode::Forward | BrakeMode::Backward => self.brake.slope_bound(),
+        };
+        let c = self.shaft.c;
+        let dw1 = if m.brake == BrakeMode::Stuck { 0.0 } else { (dmd + dmb + c) / self.j1 };
+        let dw2 = if m.deck == DeckMode::OnSupports { 0.0 } else { c / self.j2 };
+        (dw1 + dw2) * (1.0 + 1e-12)
     }
 
     /// d(derivative)/dy at `y`, in the current modes.
@@ -156,6 +222,26 @@ mod tests {
         jac
     }
 
+    /// The bound on the torque-slip curve's slope holds over motor data
+    /// across the valid range (near a pole it is loose: the rate is then
+    /// asked more often), and for the default motor it is within 2x.
+    #[test]
+    fn cage_slope_bound_holds_for_all_valid_data() {
+        let slope_max = |cage: &SquirrelCage| (-40000..=40000).map(|i| cage.slope(f64::from(i) * 1e-4).abs()).fold(0.0, f64::max);
+        let default = SquirrelCage::from_data(&Parameters::default().motor).unwrap();
+        assert!(default.slope_bound() <= 2.0 * slope_max(&default), "{} vs {}", default.slope_bound(), slope_max(&default));
+        for sb in [0.05, 0.2, 0.4, 0.7, 0.95] {
+            for share in [0.02, 0.3, 0.6, 0.9, 0.99] {
+                let mst_max = 4.0 * 10.0 * sb / ((1.0 + sb) * (1.0 + sb));
+                let m = crate::model::params::MotorData { mst: share * mst_max, mbd: 10.0, sb, ..Parameters::default().motor };
+                let cage = SquirrelCage::from_data(&m).unwrap();
+                let bound = cage.slope_bound();
+                let worst = slope_max(&cage);
+                assert!(worst <= bound, "sb {sb}, Mst {}: slope {worst} > bound {bound}", m.mst);
+            }
+        }
+    }
+
     #[test]
     fn closed_form_matches_central_differences_in_every_mode() {
         let d = Parameters::default();
@@ -192,6 +278,17 @@ mod tests {
                 let scale = 1.0 + exact.amax();
                 assert!((exact - fd).amax() <= 1e-6 * scale, "{:?} {:?}:\n{exact}\n{fd}", p.drive, m);
                 assert_eq!(pt.jacobian_diagonal(&y), exact.diagonal(), "{:?} {:?}: the diagonal alone", p.drive, m);
+                assert_eq!(pt.own_rate(&y), exact.diagonal().amax(), "{:?} {:?}: its largest entry", p.drive, m);
+                // The mode's bound holds at every speed (and the slip-ring branches' bounds on their own).
+                for j in -300..=300 {
+                    let mut z = y;
+                    z[DTHETA] = 0.01 * f64::from(j) * p.wn - z[W2];
+                    for branch in [SlipRingBranch::Standstill, SlipRingBranch::Sawtooth(0), SlipRingBranch::Sawtooth(1), SlipRingBranch::Natural] {
+                        pt.modes.drive_branch = branch;
+                        assert!(pt.own_rate(&z) <= pt.own_rate_bound(), "{:?} {:?} at w1 = {}", p.drive, pt.modes, Powertrain::w1(&z));
+                    }
+                    pt.modes = m;
+                }
             }
         }
     }

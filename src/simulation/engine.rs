@@ -28,6 +28,13 @@ impl OdeSystem<N> for ModeRhs<'_> {
     fn jacobian_diagonal(&self, _t: f64, y: &State, _f: &State) -> State {
         self.0.jacobian_diagonal(y)
     }
+    #[inline]
+    fn own_rate(&self, tol: &Tolerance<N>, _t: f64, y: &State, _f: &State) -> f64 {
+        if tol.in_norm[DTHETA] { self.0.own_rate(y) } else { 0.0 }
+    }
+    fn own_rate_bound(&self) -> f64 {
+        self.0.own_rate_bound()
+    }
     fn project(&self, y: &mut State) {
         self.0.hold_invariants(y)
     }

@@ -79,6 +79,12 @@ pub struct StepControl {
     /// The last accepted step was at `h_max` and the controller wanted far more.
     pub bound_by_h_max: bool,
     pub watch: StiffnessWatch,
+    /// The system's bound on its own rate over the mode
+    /// (`OdeSystem::own_rate_bound`), asked at the (re)start: a step that
+    /// cannot reach a pair's limit on `h max |J_ii|` need not ask the rate
+    /// itself. Infinite when not known (unstarted, restored from a
+    /// snapshot), so that the rate is then asked: the same steps either way.
+    pub rate_bound: f64,
 }
 
 impl StepControl {
@@ -93,12 +99,14 @@ impl StepControl {
             stats: Stats::default(),
             bound_by_h_max: false,
             watch: StiffnessWatch::default(),
+            rate_bound: f64::INFINITY,
         }
     }
 
     /// What (re)starting any pair shares: the bounded `h_max`, f(t, y) (one
     /// counted call) and the first trial step, the hint's (bounded, with its
-    /// sign) or Hairer's guess for the pair's `order`; memory cleared.
+    /// sign) or Hairer's guess for the pair's `order`; memory cleared; the
+    /// system's bound on its own rate.
     #[allow(clippy::too_many_arguments)]
     pub(crate) fn start<const N: usize>(
         sys: &impl OdeSystem<N>,
@@ -118,7 +126,7 @@ impl StepControl {
             Some(hh) => hh.abs().min(h_max).copysign(hh),
             None => hinit(sys, tol, t, y, &f, order, h_max, &mut stats),
         };
-        (StepControl { h, h_max, stats, ..Self::unstarted(h_max) }, f)
+        (StepControl { h, h_max, stats, rate_bound: sys.own_rate_bound(), ..Self::unstarted(h_max) }, f)
     }
 
     /// The step to try next from `t`, unless it has shrunk below the rounding
@@ -248,7 +256,8 @@ impl StepControl {
             return Err("step size");
         }
         let ln_err_old = if err_old == ERR_OLD_FLOOR { LN_ERR_OLD_FLOOR } else { err_old.ln() };
-        *self = StepControl { h, h_max: self.h_max, err_old, ln_err_old, last_rejected, stats, bound_by_h_max, watch: StiffnessWatch { held, free } };
+        let watch = StiffnessWatch { held, free };
+        *self = StepControl { h, h_max: self.h_max, err_old, ln_err_old, last_rejected, stats, bound_by_h_max, watch, rate_bound: f64::INFINITY };
         Ok(())
     }
 }

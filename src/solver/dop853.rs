@@ -368,8 +368,9 @@ impl<const N: usize> Dop853<N> {
                 let deno = s5 + 0.01 * s3;
                 let deno = if deno <= 0.0 { 1.0 } else { deno };
                 let blended = h.abs() * s5 * (1.0 / (n as f64 * deno)).sqrt();
-                if blended <= 1.0 && err5 > 1.0 {
-                    let rho = *rho.get_or_insert_with(|| common::own_rate(&self.tol, &sys.jacobian_diagonal(t, &y, &k1)));
+                // Not asked where the mode's bound on the rate decides already.
+                if blended <= 1.0 && err5 > 1.0 && h.abs() * self.ctl.rate_bound >= BLEND_BELOW_OWN_RATE {
+                    let rho = *rho.get_or_insert_with(|| sys.own_rate(&self.tol, t, &y, &k1));
                     if h.abs() * rho >= BLEND_BELOW_OWN_RATE { err5 } else { blended }
                 } else {
                     blended

@@ -426,6 +426,19 @@ pub trait OdeSystem<const N: usize> {
     fn jacobian_diagonal(&self, t: f64, y: &SVector<f64, N>, f: &SVector<f64, N>) -> SVector<f64, N> {
         self.jacobian(t, y, f).diagonal()
     }
+    /// The fastest own rate of a steering component, `max |J_ii|` over
+    /// `tol.in_norm` (see `common::own_rate`); by default from
+    /// `jacobian_diagonal`. The pairs ask it on many steps: a system that
+    /// knows which entries of its diagonal can be nonzero says it cheaper.
+    fn own_rate(&self, tol: &Tolerance<N>, t: f64, y: &SVector<f64, N>, f: &SVector<f64, N>) -> f64 {
+        common::own_rate(tol, &self.jacobian_diagonal(t, y, f))
+    }
+    /// An upper bound on `own_rate` at every state of the system (one
+    /// mode), asked at each (re)start; infinite by default. Where a step
+    /// times it stays below a pair's limit, the pair does not ask the rate.
+    fn own_rate_bound(&self) -> f64 {
+        f64::INFINITY
+    }
     /// Put `y` back on what the system holds exactly fixed (the implicit
     /// pair calls it on every new point); by default nothing.
     fn project(&self, _y: &mut SVector<f64, N>) {}
