@@ -141,6 +141,16 @@ impl StepControl {
         }
     }
 
+    /// Hold the next trial step to `h_abs` at most; true if that cut it.
+    #[inline(always)]
+    pub(crate) fn cap(&mut self, h_abs: f64) -> bool {
+        let cut = self.h.abs() > h_abs;
+        if cut {
+            self.h = h_abs.copysign(self.h);
+        }
+        cut
+    }
+
     /// Judge the trial step `h` with error norm `err` and count it. Accepted:
     /// the next proposal (PI, bounded by `h_max`, not growing right after a
     /// rejection). Rejected: a smaller retry on the current error alone.

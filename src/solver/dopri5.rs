@@ -63,6 +63,15 @@ const CONTROL: Controller = Controller {
 /// bound by stability (Hairer's test in dopri5.f).
 const HAND_OVER_AT: f64 = 3.25;
 
+/// h max |J_ii| (`common::own_rate`) up to which DOPRI5's error estimate is
+/// trusted; a step that would reach beyond it is cut to it. On `y' =
+/// lambda y` the estimate exceeds the true error at any real h lambda up to
+/// the stability bound, but not on a curved law: on a slip-ring motor's
+/// natural curve toward breakdown (tests/physics/tolerance.rs, seed 19),
+/// whose slope fell by 40 % within a step, the true error was 1.2 times
+/// the estimate at h J_ii = 0.46, 8.9 times at 0.8 and 21 times at 1.0.
+const OWN_RATE_BOUND: f64 = 0.8;
+
 /// One accepted step with its dense output on `[t0, t0 + h]`. Plain data.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct DenseStep<const N: usize> {
@@ -105,6 +114,11 @@ impl<const N: usize> Dopri5<N> {
         let y = self.y;
         let k1 = self.f;
         common::check_start(t, &y, &k1)?;
+        // The error estimate is trusted only up to h max |J_ii| =
+        // OWN_RATE_BOUND: a longer step is cut to it (asked only where the
+        // mode's bound on the rate lets a step reach it).
+        let capped = self.ctl.h.abs() * self.ctl.rate_bound >= OWN_RATE_BOUND
+            && self.ctl.cap(OWN_RATE_BOUND / sys.own_rate(&self.tol, t, &y, &k1));
         loop {
             let h = self.ctl.trial(t)?;
             let k2 = self.rhs(sys, t + C2 * h, &common::stage(&y, h, [A21], [&k1]))?;
@@ -146,7 +160,9 @@ impl<const N: usize> Dopri5<N> {
                 } else {
                     0.0
                 };
-                self.ctl.watch_explicit(h_lambda, HAND_OVER_AT);
+                // A step cut to the bound is held back as much as one at the
+                // stability bound: a long stretch of them goes to RODAS4.
+                self.ctl.watch_explicit(if capped { HAND_OVER_AT } else { h_lambda }, HAND_OVER_AT);
                 let ydiff = y1 - y;
                 let bspl = k1 * h - ydiff;
                 let r = [
@@ -644,6 +660,50 @@ mod tests {
             assert!(d.h < 0.0);
         }
         assert!((s.y[0] - 1.0).abs() < 1e-7);
+    }
+
+    /// y' = -L (y - cos t): its own rate is L everywhere; it counts how
+    /// often the stepper asks, and may say a bound on the rate.
+    struct Relaxing {
+        rate: f64,
+        bound: f64,
+        asked: std::cell::Cell<u32>,
+    }
+    impl OdeSystem<1> for Relaxing {
+        fn rhs(&self, t: f64, y: &SVector<f64, 1>) -> SVector<f64, 1> {
+            SVector::<f64, 1>::new(-self.rate * (y[0] - t.cos()))
+        }
+        fn jacobian_diagonal(&self, _t: f64, _y: &SVector<f64, 1>, _f: &SVector<f64, 1>) -> SVector<f64, 1> {
+            self.asked.set(self.asked.get() + 1);
+            SVector::<f64, 1>::new(-self.rate)
+        }
+        fn own_rate_bound(&self) -> f64 {
+            self.bound
+        }
+    }
+
+    /// Where the error control alone would take longer steps (a loose
+    /// tolerance on a slow forcing), no step goes beyond h L = OWN_RATE_BOUND,
+    /// and the cut steps count as held back, toward the hand-over to RODAS4.
+    /// A system whose bound on the rate keeps every step below it is not asked.
+    #[test]
+    fn steps_stay_within_the_own_rate_bound() {
+        let sys = Relaxing { rate: 40.0, bound: f64::INFINITY, asked: Default::default() };
+        let mut s = Dopri5::restart(tol(1e-3, 1e-3), &sys, 0.0, SVector::<f64, 1>::new(1.0), 1.0, None, Stats::default());
+        let (mut longest, mut at_bound) = (0.0f64, 0);
+        integrate(&mut s, &sys, 2.0, |d| {
+            longest = longest.max(d.h * sys.rate);
+            at_bound += usize::from(d.h * sys.rate >= OWN_RATE_BOUND * (1.0 - 1e-12));
+        });
+        assert!(longest <= OWN_RATE_BOUND * (1.0 + 1e-15), "h L = {longest}");
+        assert!(at_bound > 40, "{at_bound} steps at the bound: the test does not reach it");
+        assert!(s.ctl.watch.held >= crate::solver::control::STIFF_AFTER, "cut steps count as held: {:?}", s.ctl.watch);
+        assert!(sys.asked.get() > 0);
+
+        let quiet = Relaxing { rate: 40.0, bound: 40.0, asked: Default::default() };
+        let mut s = Dopri5::restart(tol(1e-3, 1e-3), &quiet, 0.0, SVector::<f64, 1>::new(1.0), OWN_RATE_BOUND / 80.0, None, Stats::default());
+        integrate(&mut s, &quiet, 0.5, |_| {});
+        assert_eq!(quiet.asked.get(), 0, "h_max L = {} cannot reach the bound", OWN_RATE_BOUND / 2.0);
     }
 
     #[test]

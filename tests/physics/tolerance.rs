@@ -8,7 +8,7 @@
 //!
 //! Its own seed (`TOLERANCE_SEED=<n>`, `TOLERANCE_CASES=<n>` explore others).
 //!
-//! Met on the default seed and on 10 of the 11 others tried (worst
+//! Met on the default seed and on the 11 others tried (worst
 //! tol-multiples in README.md, "Stiff modes and events (issue 12)"). Each miss had its cause
 //! in the stepper, found with per-step diagnostics (true local and dense
 //! error of every step against a fine sub-stepping, the Jacobian's
@@ -29,13 +29,16 @@
 //!   (109 tol at 1e-7): its hand-back test `h |J|` mixed the units of twist
 //!   and speed (omega^2 for omega) and called it stiff; now it asks the
 //!   unit-free spectral bound (`solver::rodas`).
+//! - DOPRI5's estimate on a strongly curved drive law (seed 19, 13.9 tol at
+//!   1e-5 on the peak): a slip-ring motor pulled down to breakdown, one
+//!   step at h J_ii = 1.15 on its natural curve, where the slope fell from
+//!   196 to 119 1/s, accepted on an estimate of 0.63 with a true error of
+//!   14.6; now DOPRI5's steps stop at h max |J_ii| = 0.8 (`solver::dopri5`,
+//!   and the set has its own test below).
 //!
 //! The test prints, for the worst set at each tolerance and for every miss,
 //! its laws, pair, steps, points on RODAS4, periods, damping ratio and
-//! memory. Still missed on seeds tried (the same before the fixes): seed 19
-//! (13.9 tol at 1e-5 on the peak of a slip-ring set; born in one DOPRI5 step
-//! on the natural curve near synchronous speed whose true error was 23 times
-//! its estimate, see README.md). Seed 23's slip-ring motor, stalled on the
+//! memory. Seed 23's slip-ring motor, stalled on the
 //! standstill bound, chattered there on rounding noise until the step
 //! budget ran out; fixed by `powertrain::BRANCH_MARGIN` (tests/physics/model.rs
 //! has that set).
@@ -213,6 +216,48 @@ fn the_slip_ring_set_of_the_explorer_is_within_ten_tol() {
     for tol in [1e-5, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10] {
         let e = error_in_tol(&run(p, Inputs::default(), tol), &reference, tol);
         eprintln!("slip-ring set at tol {tol:e}: {e:.2} tol");
+        assert!(e <= 10.0, "tol {tol:e}: {e:.1} tol");
+    }
+}
+
+/// Seed 19's set (case 58): a slip-ring motor started at u = 1.7 against a
+/// shaft torque above its breakdown torque sweeps its natural curve through
+/// synchronous speed toward breakdown, where the curve's slope falls from
+/// 196 to 119 1/s within one step. DOPRI5 accepted a step there at
+/// h |J_ii| = 1.15 on an estimate of 0.63 whose true error was 14.6 (13.9
+/// tol at 1e-5 on the peak); now its steps stop at h max |J_ii| = 0.8.
+#[test]
+fn the_overloaded_slip_ring_motor_of_seed_19_is_within_ten_tol() {
+    let mut p = Parameters {
+        load_case: LoadCase::OpeningFromClosed,
+        direction: Direction::Opening,
+        drive: DriveLaw::SlipRing,
+        j1: 0.017807917255991183,
+        j2: 0.17699934132260536,
+        k: 1.8555710544346724,
+        c: 0.0686179109288968,
+        m1: -19.756264834761865,
+        m2: 2.6065153224569877,
+        wn: 2.8834303976432043,
+        w0: 5.0,
+        preloaded: true,
+        ..Parameters::default()
+    };
+    p.motor.mst = 0.9884425753239106;
+    p.motor.mbd = 2.6317002134312735;
+    p.motor.sb = 0.3804173378408374;
+    p.motor.b0 = 4.883872149845366;
+    p.motor.b1 = -2.4199339425564923;
+    p.brake.law = BrakeLaw::Smoothed;
+    p.brake.mmax = 1.8524453673386516;
+    p.brake.mhold = 9.575977928383708;
+    p.brake.c1 = 0.09213923919694092;
+    p.brake.c2 = 2.562451503201377;
+    let inputs = Inputs { drive_torque: 10.466372106553834, ..Inputs::default() };
+    let reference = run(p, inputs, 1e-12);
+    for tol in [1e-5, 1e-6, 1e-7, 1e-8, 1e-9] {
+        let e = error_in_tol(&run(p, inputs, tol), &reference, tol);
+        eprintln!("seed 19's slip-ring set at tol {tol:e}: {e:.2} tol");
         assert!(e <= 10.0, "tol {tol:e}: {e:.1} tol");
     }
 }
