@@ -18,13 +18,16 @@ impl SquirrelCage {
 }
 
 impl SquirrelCage {
-    /// A bound on |slope| at every slip: |a1 s| <= r (s^2 + a0) with
-    /// r = |a1| / (2 sqrt a0) < 1 (no pole), so the denominator is at least
-    /// (1 - r)(s^2 + a0) >= (1 - r) |a0 - s^2|, and |slope| <= |b| /
-    /// ((1 - r)^2 (s^2 + a0)) <= |b| / ((1 - r)^2 a0).
+    /// The largest |slope| at any slip, a hair above it. The slope vanishes
+    /// at s = +-infinity, so its extremes are where d/ds of (a0 - s^2) /
+    /// (s^2 + a1 s + a0)^2 is zero: s^3 - 3 a0 s - a0 a1 = 0, a depressed
+    /// cubic with three real roots (|a1| < 2 sqrt a0, no pole),
+    /// s_k = 2 sqrt(a0) cos(acos(a1 / (2 sqrt a0)) / 3 - 2 pi k / 3).
     pub fn slope_bound(&self) -> f64 {
-        let q = 1.0 - self.a1.abs() / (2.0 * self.a0.sqrt());
-        self.b.abs() / (q * q * self.a0)
+        let r = self.a0.sqrt();
+        let phi = (self.a1 / (2.0 * r)).clamp(-1.0, 1.0).acos() / 3.0;
+        let at = |k: f64| self.slope(2.0 * r * (phi - std::f64::consts::TAU * k / 3.0).cos()).abs();
+        at(0.0).max(at(1.0)).max(at(2.0)) * (1.0 + 1e-9)
     }
 }
 
@@ -222,14 +225,11 @@ mod tests {
         jac
     }
 
-    /// The bound on the torque-slip curve's slope holds over motor data
-    /// across the valid range (near a pole it is loose: the rate is then
-    /// asked more often), and for the default motor it is within 2x.
+    /// The torque-slip curve's largest slope, against a fine sampling of
+    /// the curve, over motor data across the valid range (up to near a pole).
     #[test]
-    fn cage_slope_bound_holds_for_all_valid_data() {
-        let slope_max = |cage: &SquirrelCage| (-40000..=40000).map(|i| cage.slope(f64::from(i) * 1e-4).abs()).fold(0.0, f64::max);
-        let default = SquirrelCage::from_data(&Parameters::default().motor).unwrap();
-        assert!(default.slope_bound() <= 2.0 * slope_max(&default), "{} vs {}", default.slope_bound(), slope_max(&default));
+    fn cage_slope_bound_is_the_largest_slope() {
+        let slope_max = |cage: &SquirrelCage| (-400_000..=400_000).map(|i| cage.slope(f64::from(i) * 1e-5).abs()).fold(0.0, f64::max);
         for sb in [0.05, 0.2, 0.4, 0.7, 0.95] {
             for share in [0.02, 0.3, 0.6, 0.9, 0.99] {
                 let mst_max = 4.0 * 10.0 * sb / ((1.0 + sb) * (1.0 + sb));
@@ -238,6 +238,7 @@ mod tests {
                 let bound = cage.slope_bound();
                 let worst = slope_max(&cage);
                 assert!(worst <= bound, "sb {sb}, Mst {}: slope {worst} > bound {bound}", m.mst);
+                assert!(bound <= 1.001 * worst, "sb {sb}, Mst {}: bound {bound} above the largest slope {worst}", m.mst);
             }
         }
     }
