@@ -9,13 +9,24 @@
 //!   implicit pair has no `h_max`: what it bounds, sampling an oscillation,
 //!   has then died out, and the error control still sees any that comes back.
 //! - Back: at every restart (an event or an input change: a new mode may
-//!   not be stiff at all), or when RODAS4's steps have for a while been ones
-//!   the explicit pair could take stably within its `h_max`.
+//!   not be stiff at all), or when three of RODAS4's steps in a row have
+//!   been ones the explicit pair could take stably within its `h_max`.
 
 use super::rodas::Rodas4;
 use super::{DenseOutput, DenseRodas, ExplicitPair, OdeSystem, Persist, Stats, StepError, Stepper, Tolerance};
 use super::{WordSink, WordSource};
 use nalgebra::SVector;
+
+/// RODAS4's steps in a row that an explicit pair could take (stably, within
+/// its `h_max`) after which the explicit pair takes over again. Fewer than
+/// the 15 held-back steps that hand over: RODAS4 starts from the explicit
+/// pair's step and grows it up to 6x a step where the stretch is really
+/// stiff or quiet, so its first step is the only one that may count; steps
+/// that stay within `h_max` three times mean it gains nothing. (At 1e-10 the
+/// squirrel-cage opening's quiet end went over to RODAS4, of order 4, for
+/// 15 steps no longer than DOP853's; with 1 here the million-second run
+/// went back and forth at every step.)
+const BACK_AFTER: u16 = 3;
 
 /// The switching stepper's whole state: plain data, so a snapshot is a copy.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -157,7 +168,7 @@ where
             self.implicit.step_into(sys, &mut d)?;
             *out = SwitchingDense::Implicit(d);
             let r = &self.implicit;
-            if r.ctl.watch.held >= super::control::STIFF_AFTER {
+            if r.ctl.watch.held >= BACK_AFTER {
                 let h_max = self.explicit.control().h_max;
                 self.explicit = E::restart(r.tol, sys, r.t, r.y, h_max, Some(r.ctl.h.abs().min(h_max).copysign(r.ctl.h)), r.ctl.stats);
                 self.on_implicit = false;
