@@ -8,7 +8,7 @@
 //!
 //! Its own seed (`TOLERANCE_SEED=<n>`, `TOLERANCE_CASES=<n>` explore others).
 //!
-//! Met on the default seed and on the 11 others tried (worst
+//! Met on the default seed and on the 16 others tried (worst
 //! tol-multiples in README.md, "Stiff modes and events (issue 12)"). Each miss had its cause
 //! in the stepper, found with per-step diagnostics (true local and dense
 //! error of every step against a fine sub-stepping, the Jacobian's
