@@ -8,11 +8,13 @@
 //!
 //! Its own seed (`TOLERANCE_SEED=<n>`, `TOLERANCE_CASES=<n>` explore others).
 //!
-//! Met on the default seed and on the 16 others tried (worst
-//! tol-multiples in README.md, "Stiff modes and events (issue 12)"). Each miss had its cause
-//! in the stepper, found with per-step diagnostics (true local and dense
-//! error of every step against a fine sub-stepping, the Jacobian's
-//! eigenvalues), and fixed there; the ranges of `random_set` are those the
+//! Met on the default seed and on 16 of the 20 others tried (seeds 37,
+//! 39, 45 and 47 miss, on squirrel-cage runs' final speeds; worst
+//! tol-multiples in README.md, "Stiff modes and events (issue 12)"; those
+//! four are not traced yet). Each miss traced had its cause in the
+//! stepper, found with per-step diagnostics (true local and dense error of
+//! every step against a fine sub-stepping, the Jacobian's eigenvalues),
+//! and fixed there; the ranges of `random_set` are those the
 //! issue was measured on:
 //! - DOP853's blended error estimate on a moderately stiff component (a
 //!   slip-ring drive on its natural curve near synchronous speed, default
