@@ -754,15 +754,9 @@ fn a_hold_lost_to_the_oscillations_overshoot_slips_at_the_closed_form_time() {
     assert!((t_slip - t_slip_exact).abs() < 1e-6, "slip at {t_slip}, closed form {t_slip_exact}");
 }
 
-/// Max deviation of the spring torque from `truth` on a grid of 1000
-/// points over [0, t_end], and the rhs evaluations the run took.
+/// `max_error` on a grid of 1000 points, and the rhs evaluations the run took.
 fn error_and_work(mut s: Simulation, t_end: f64, truth: impl Fn(f64) -> f64) -> (f64, u64) {
-    let mut err = 0.0f64;
-    for i in 1..=1000 {
-        let t = t_end * i as f64 / 1000.0;
-        run_to(&mut s, t);
-        err = err.max((s.outputs().spring_torque - truth(t)).abs());
-    }
+    let (err, _) = max_error(&mut s, t_end, 1000, truth);
     (err, s.stats().rhs_evals)
 }
 
