@@ -188,7 +188,7 @@ impl Simulation {
     }
     /// Restores a state written by `serialize`; refuses other parameters.
     pub fn deserialize(bytes: &[u8], expected: &Parameters) -> Result<Self, StateError> {
-        let (rel, run_length) = snapshot::peek_tolerance(bytes, expected)?;
+        let (rel, run_length) = snapshot::peek_setup(bytes, expected)?;
         let mut sim = Simulation::for_run_length(*expected, 0.0, run_length, Some(rel), Inputs::default())
             .map_err(|_| StateError::Corrupt { what: "parameters are invalid" })?;
         with_run!(mut sim, r => snapshot::read(bytes, r))?;

@@ -243,7 +243,7 @@ fn decode_event(r: &mut WordReader) -> Result<Event, StateError> {
 /// Checks the header and the parameters; returns the recorded tolerance,
 /// which decides the pair the run is restored into, and the run's length,
 /// which with it decides the local error target.
-pub(super) fn peek_tolerance(bytes: &[u8], expected: &Parameters) -> Result<(f64, Option<f64>), StateError> {
+pub(super) fn peek_setup(bytes: &[u8], expected: &Parameters) -> Result<(f64, Option<f64>), StateError> {
     let mut r = header(bytes)?;
     for (name, value) in expected.named_values() {
         if r.f()?.to_bits() != value.to_bits() {
@@ -294,7 +294,7 @@ where
     for _ in run.params.named_values() {
         r.f()?;
     }
-    r.f()?; // tolerance and run length, read by peek_tolerance
+    r.f()?; // tolerance and run length, read by peek_setup
     r.f()?;
     r.f()?;
     if r.f()? != f64::from(E::ORDER) {
