@@ -2,6 +2,7 @@
 //! event location (the switching functions of the current modes), mode
 //! changes, and the exact peak of the spring torque between output points.
 
+use super::error_scale::{state_scale, Reached};
 use super::queue::EventQueue;
 use super::{Event, Inputs, Outputs, SimError, Simulation};
 use crate::model::params::Parameters;
@@ -10,7 +11,6 @@ use crate::solver::{
     roots::{bracketed_root, root_bracket},
     DenseOutput, DenseVisitor, Dop853, Dopri5, OdeSystem, SMatrix, StepError, Stepper, Switching, Tolerance,
 };
-use nalgebra::SVector;
 use std::cell::Cell;
 
 /// The powertrain in one fixed mode, as the stepper sees it.
@@ -66,19 +66,6 @@ fn mechanical_state<D: DenseOutput<N>>(dense: &D, t: f64) -> State {
         y[i] = dense.eval_component(i, t);
     }
     y
-}
-
-/// Characteristic magnitudes of the state: the error of a component is
-/// measured against at least these, so that a state passing through zero does
-/// not force tiny steps (the work integrals do not steer the error: zero).
-/// The Model Exchange interface reports the same as its nominal values.
-pub(super) fn state_scale(params: &Parameters) -> State {
-    let omega = params.natural_frequency();
-    let torque = params.m2.abs().max(params.m1.abs()).max(params.motor.mbd).max(params.brake.mmax).max(1e-6);
-    // Finite even for extreme (valid) data, or the error control would vanish.
-    let twist = (torque / params.k).min(1e300);
-    let speed = params.wn.max(params.w0.abs());
-    SVector::<f64, N>::from([twist, twist.max(1.0), twist * omega, speed, 0.0, 0.0, 0.0, 0.0])
 }
 
 /// The step under way: its dense output, valid up to `end` (an event, or the
@@ -163,6 +150,11 @@ pub(super) struct Integration<S: Stepper<N>> {
     /// The relative tolerance asked for (clamped), and what the stepper uses.
     pub(super) rel_tol: f64,
     pub(super) tol: Tolerance<N>,
+    /// The error scale the data suggest (`state_scale`), and the magnitudes
+    /// the run has reached (`Reached`): the stepper's weights follow the
+    /// smaller, so a snapshot carries them.
+    pub(super) scale: State,
+    pub(super) reached: Reached,
     /// The length of run it was set up for (stop time - start time, when
     /// declared): it caps the memory the local target is sized for, so a
     /// snapshot carries it.
@@ -232,7 +224,8 @@ impl<S: Stepper<N>> Integration<S> {
         // on a drive line that remembers its errors long (lightly damped), so
         // that the error accumulated over its memory stays within it.
         let local = Simulation::local_tolerance(&params, rel, run_length);
-        let tol = Tolerance { rel: local, abs: scale * local, in_norm: [true, true, true, true, false, false, false, false] };
+        let reached = Reached::of(&y, &scale);
+        let tol = Tolerance { rel: local, abs: reached.error_scale(&scale) * local, in_norm: [true, true, true, true, false, false, false, false] };
         // At most an eighth of the natural period per step: the switching
         // functions and the twist extrema are sampled inside each step.
         let h_max = std::f64::consts::TAU / omega / 8.0;
@@ -245,6 +238,8 @@ impl<S: Stepper<N>> Integration<S> {
             rel_tol: rel,
             run_length,
             tol,
+            scale,
+            reached,
             h_max,
             t: start_time,
             y,
@@ -408,7 +403,21 @@ impl<S: Stepper<N>> Integration<S> {
         (seg.end, seg.pending) = Self::locate_event(&self.pt, &self.y, &seg.dense);
         Self::locate_twist_extrema(k, seg);
         self.seg_live = true;
+        if self.reached.include(&self.stepper.y()) {
+            self.rescale();
+        }
         Ok(())
+    }
+
+    /// The stepper's absolute weights from the magnitudes reached so far.
+    #[cold]
+    #[inline(never)]
+    fn rescale(&mut self) {
+        let abs = self.reached.error_scale(&self.scale) * self.tol.rel;
+        if abs != self.tol.abs {
+            self.tol.abs = abs;
+            self.stepper.set_tolerance(self.tol);
+        }
     }
 
     /// The earliest switching function that turns negative inside the step.

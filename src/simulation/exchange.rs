@@ -15,7 +15,8 @@
 //!   torque, so the importer locates each one as an event, and the peak is
 //!   folded in there (and at every event and completed step).
 
-use super::engine::{state_scale, SETTLE_LIMIT, STALL_LIMIT};
+use super::engine::{SETTLE_LIMIT, STALL_LIMIT};
+use super::error_scale::state_scale;
 use super::{Event, Inputs, Outputs, SimError};
 use crate::model::params::{LoadCase, ParamError, Parameters};
 use crate::model::powertrain::{BrakeMode, DeckMode, Loads, Powertrain, State, Switch, Transition, DTHETA, PHI2, THETA, W2};

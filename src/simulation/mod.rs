@@ -4,11 +4,13 @@
 //!
 //! - [`types`]: what a run takes and reports (inputs, outputs, events, errors);
 //! - `engine`: the integration itself, one per Runge-Kutta pair;
+//! - `error_scale`: the error weights, from the data and what the run reached;
 //! - `queue`: events located between two `advance` calls, until reported;
 //! - `snapshot`: the byte format of a run;
 //! - [`exchange`]: the same model for an importer's own solver (Model Exchange).
 
 mod engine;
+mod error_scale;
 pub mod exchange;
 mod queue;
 mod snapshot;

@@ -15,7 +15,8 @@ use std::fmt;
 const TAG: &[u8; 4] = b"MBPT";
 /// 2: the method in use (explicit pair or RODAS4) and the stiffness watch.
 /// 3: the length of run it was set up for (it sizes the local error target).
-pub(super) const VERSION: u32 = 3;
+/// 4: the magnitudes the run has reached (they set the error weights).
+pub(super) const VERSION: u32 = 4;
 const HEADER: usize = 4 + 4 + 8;
 
 const SWITCHES: [Switch; 9] = [
@@ -160,6 +161,9 @@ where
     w.b(s.run_length.is_some());
     w.f(s.run_length.unwrap_or(0.0));
     w.f(f64::from(E::ORDER));
+    w.f(s.reached.twist);
+    w.f(s.reached.deck_angle);
+    w.f(s.reached.speed);
     w.f(s.t);
     w.v(&s.y);
     w.b(s.inputs.emergency_stop);
@@ -300,6 +304,11 @@ where
     if r.f()? != f64::from(E::ORDER) {
         return Err(StateError::Corrupt { what: "Runge-Kutta pair does not match the tolerance" });
     }
+    let mut magnitude = |what| match r.finite(what)? {
+        m if m >= 0.0 => Ok(m),
+        _ => Err(StateError::Corrupt { what }),
+    };
+    let reached = run.reached.with(magnitude("reached twist")?, magnitude("reached deck angle")?, magnitude("reached speed")?);
     let t = r.finite("time")?;
     let y = r.v("state")?;
     let inputs = Inputs {
@@ -330,7 +339,10 @@ where
     if (brake != BrakeMode::Released) != emergency_stop {
         return Err(StateError::Corrupt { what: "brake applied without an emergency stop, or the reverse" });
     }
+    // The weights the run stepped with: they follow the magnitudes reached.
+    let tol = crate::solver::Tolerance { abs: reached.error_scale(&run.scale) * run.tol.rel, ..run.tol };
     let mut stepper = run.stepper;
+    stepper.set_tolerance(tol);
     stepper.restore(&mut r).map_err(corrupt)?;
     if stepper.t() < t {
         return Err(StateError::Corrupt { what: "stepper behind the communication time" });
@@ -379,6 +391,8 @@ where
     run.peak = peak;
     run.peak_time = peak_time;
     run.impact_energy = impact_energy;
+    run.reached = reached;
+    run.tol = tol;
     run.stepper = stepper;
     run.seg_live = seg.is_some();
     if let Some(seg) = seg {

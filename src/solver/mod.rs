@@ -160,6 +160,9 @@ pub trait Stepper<const N: usize>: Copy {
     fn h(&self) -> f64;
     /// Override the next trial step (e.g. to land on a communication point).
     fn set_h(&mut self, h: f64);
+    /// The error weights from the next step on (a caller that learns the
+    /// magnitudes of its solution as it goes narrows them).
+    fn set_tolerance(&mut self, tol: Tolerance<N>);
     fn stats(&self) -> Stats;
     /// The pair that takes the next step ("DOPRI5", "DOP853", "RODAS4").
     fn method(&self) -> &'static str;
@@ -346,6 +349,10 @@ macro_rules! impl_dense_and_stepper {
             #[inline]
             fn set_h(&mut self, h: f64) {
                 self.ctl.h = h;
+            }
+            #[inline]
+            fn set_tolerance(&mut self, tol: Tolerance<N>) {
+                self.tol = tol;
             }
             #[inline]
             fn stats(&self) -> Stats {

@@ -211,6 +211,10 @@ where
             self.explicit.set_h(h);
         }
     }
+    fn set_tolerance(&mut self, tol: Tolerance<N>) {
+        self.explicit.set_tolerance(tol);
+        self.implicit.tol = tol;
+    }
     fn stats(&self) -> Stats {
         if self.on_implicit { self.implicit.ctl.stats } else { self.explicit.stats() }
     }

@@ -184,28 +184,35 @@ fn snapshots_taken_on_the_implicit_path_continue_bit_for_bit() {
 #[test]
 fn a_quiet_stretch_that_rodas4_cannot_lengthen_goes_back_after_three_steps() {
     use movable_bridge_powertrain::model::params::DriveLaw;
-    // The squirrel-cage opening settles at synchronous speed: DOP853, bound
-    // by its h_max (an eighth of a period) while it wanted far longer steps,
-    // hands the quiet stretch over; but at 1e-10 RODAS4, of order 4, takes
-    // no longer steps than that, so it hands back after three of them (it
-    // took 15 before, at the explicit pair's stability test's count).
-    let p = Parameters { drive: DriveLaw::SquirrelCage, ..Parameters::default() };
-    let mut s = Simulation::new(p, 0.0, Some(1e-10), Inputs::default()).unwrap();
-    let (mut stretches, mut current, mut last) = (Vec::new(), None, s.stats().accepted);
-    // Steps of 10 ms and more: at most one a millisecond, taken by the pair
-    // in use at its start.
-    for i in 1..=10_000 {
-        let on_rodas = s.stepping_method() == "RODAS4";
-        s.advance(i as f64 * 1e-3, &mut |_| {}).unwrap();
-        let accepted = s.stats().accepted;
-        if on_rodas {
-            *current.get_or_insert(0) += accepted - last;
-        } else if let Some(n) = current.take() {
-            stretches.push(n);
+    // The openings settle at constant speed: DOP853, bound by its h_max (an
+    // eighth of a period) while it wanted far longer steps, hands the quiet
+    // stretch over; but at tight tolerances RODAS4, of order 4, takes no
+    // longer steps than that, so it hands back after three of them (it took
+    // 15 before, at the explicit pair's stability test's count). Which
+    // tolerances hand over depends on the error weights: three laws at
+    // three tolerances, all of them in the count.
+    let mut stretches = Vec::new();
+    for drive in [DriveLaw::Constant, DriveLaw::SquirrelCage, DriveLaw::SlipRing] {
+        for tol in [1e-8, 1e-9, 1e-10] {
+            let p = Parameters { drive, ..Parameters::default() };
+            let mut s = Simulation::new(p, 0.0, Some(tol), Inputs::default()).unwrap();
+            let (mut current, mut last) = (None, s.stats().accepted);
+            // Steps of 10 ms and more: at most one a millisecond, taken by
+            // the pair in use at its start.
+            for i in 1..=10_000 {
+                let on_rodas = s.stepping_method() == "RODAS4";
+                s.advance(i as f64 * 1e-3, &mut |_| {}).unwrap();
+                let accepted = s.stats().accepted;
+                if on_rodas {
+                    *current.get_or_insert(0) += accepted - last;
+                } else if let Some(n) = current.take() {
+                    stretches.push(n);
+                }
+                last = accepted;
+            }
         }
-        last = accepted;
     }
-    eprintln!("squirrel cage at 1e-10: RODAS4 stretches of {stretches:?} steps");
-    assert!(!stretches.is_empty(), "the quiet stretch was handed over");
+    eprintln!("openings at 1e-8 ... 1e-10: RODAS4 stretches of {stretches:?} steps");
+    assert!(!stretches.is_empty(), "a quiet stretch was handed over");
     assert!(stretches.iter().all(|&n| n <= 3), "{stretches:?}");
 }

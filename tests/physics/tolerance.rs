@@ -8,14 +8,14 @@
 //!
 //! Its own seed (`TOLERANCE_SEED=<n>`, `TOLERANCE_CASES=<n>` explore others).
 //!
-//! Met on the default seed and on 16 of the 20 others tried (seeds 37,
-//! 39, 45 and 47 miss, on squirrel-cage runs' final speeds; worst
-//! tol-multiples in README.md, "Stiff modes and events (issue 12)"; those
-//! four are not traced yet). Each miss traced had its cause in the
-//! stepper, found with per-step diagnostics (true local and dense error of
-//! every step against a fine sub-stepping, the Jacobian's eigenvalues),
-//! and fixed there; the ranges of `random_set` are those the
-//! issue was measured on:
+//! Met on the default seed and on 49 of the 50 others tried (odd seeds
+//! 1-99; seed 61 misses at 10.7 tol at 1e-5, a slip-ring braking run whose
+//! brake does not stop it, not traced; worst tol-multiples in
+//! README.md, "Stiff modes and events (issue 12)"). Each miss traced had
+//! its cause in the stepper or its error weights, found with per-step
+//! diagnostics (true local and dense error of every step against a fine
+//! sub-stepping, the Jacobian's eigenvalues), and fixed there; the ranges
+//! of `random_set` are those the issue was measured on:
 //! - DOP853's blended error estimate on a moderately stiff component (a
 //!   slip-ring drive on its natural curve near synchronous speed, default
 //!   seed, 51 tol at 1e-9): the real eigenvalue was at h lambda = 1.5..4.5,
@@ -37,6 +37,13 @@
 //!   196 to 119 1/s, accepted on an estimate of 0.63 with a true error of
 //!   14.6; now DOPRI5's steps stop at h max |J_ii| = 0.8 (`solver::dopri5`,
 //!   and the set has its own test below).
+//! - Error weights sized from the data alone (seed 37, 96 tol at 1e-5 in
+//!   the final speeds): a weak motor that stalls reaches 0.27 rad/s where
+//!   the data's largest torque over k, times omega, says 41; an error
+//!   proportional to the tolerance, on a scale 150 times too large. The
+//!   weights now follow the magnitudes the run reaches
+//!   (`simulation::error_scale`; the set has its own test below). The
+//!   misses of seeds 39, 45, 47, 79 and 89 (not traced) went with it.
 //!
 //! The test prints, for the worst set at each tolerance and for every miss,
 //! its laws, pair, steps, points on RODAS4, periods, damping ratio and
@@ -297,6 +304,49 @@ fn the_overloaded_slip_ring_motor_of_seed_19_is_within_ten_tol() {
     for tol in [1e-5, 1e-6, 1e-7, 1e-8, 1e-9] {
         let e = error_in_tol(&run(p, inputs, tol), &reference, tol);
         eprintln!("seed 19's slip-ring set at tol {tol:e}: {e:.2} tol");
+        assert!(e <= 10.0, "tol {tol:e}: {e:.1} tol");
+    }
+}
+
+/// Seed 37's set (case 34): a weak squirrel-cage motor closing the deck onto
+/// its supports stalls there, so the run's largest speed is 0.27 rad/s.
+/// The data suggest a twist rate of 41 rad/s (the constant drive's `M1`,
+/// which this law does not use, over k, times omega), and weights sized
+/// from that alone left DOPRI5's final w1 96 tol off at 1e-5; the weights
+/// now follow the magnitudes the run reaches.
+#[test]
+fn a_weak_motor_stalled_on_the_supports_of_seed_37_is_within_ten_tol() {
+    let mut p = Parameters {
+        load_case: LoadCase::OpeningFromClosed,
+        direction: Direction::Closing,
+        drive: DriveLaw::SquirrelCage,
+        j1: 0.03257676849900573,
+        j2: 0.0583249867858454,
+        k: 12.393839069019347,
+        c: 0.009881425123448369,
+        m1: -21.142224865308805,
+        m2: 5.878942700211686,
+        wn: 20.856823069030405,
+        w0: 0.0,
+        preloaded: false,
+        ..Parameters::default()
+    };
+    p.motor.mst = 0.1742037657086948;
+    p.motor.mbd = 2.331198127928007;
+    p.motor.sb = 0.13158095937061837;
+    p.motor.b0 = 6.139284346420663;
+    p.motor.b1 = -0.5376173114132173;
+    p.brake.law = BrakeLaw::Smoothed;
+    p.brake.mmax = 12.171603730595178;
+    p.brake.mhold = 7.937129444268575;
+    p.brake.c1 = 0.4435516471739207;
+    p.brake.c2 = 0.0896328214697416;
+    let inputs = Inputs { drive_torque: 16.6829492445803, ..Inputs::default() };
+    let reference = run(p, inputs, 1e-12);
+    assert!(reference.values.3 < 0.3, "test premise: the motor stalls ({} rad/s)", reference.values.3);
+    for tol in [1e-5, 1e-6, 1e-7, 1e-8, 1e-9] {
+        let e = error_in_tol(&run(p, inputs, tol), &reference, tol);
+        eprintln!("seed 37's stalled squirrel-cage set at tol {tol:e}: {e:.2} tol");
         assert!(e <= 10.0, "tol {tol:e}: {e:.1} tol");
     }
 }
