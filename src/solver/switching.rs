@@ -213,7 +213,7 @@ where
     }
     fn set_tolerance(&mut self, tol: Tolerance<N>) {
         self.explicit.set_tolerance(tol);
-        self.implicit.tol = tol;
+        self.implicit.set_tolerance(tol);
     }
     fn stats(&self) -> Stats {
         if self.on_implicit { self.implicit.ctl.stats } else { self.explicit.stats() }
