@@ -225,7 +225,8 @@ impl<S: Stepper<N>> Integration<S> {
         // that the error accumulated over its memory stays within it.
         let local = Simulation::local_tolerance(&params, rel, run_length);
         let reached = Reached::of(&y, &scale);
-        let tol = Tolerance { rel: local, abs: reached.error_scale(&scale) * local, in_norm: [true, true, true, true, false, false, false, false] };
+        let steering = Tolerance { rel: local, abs: State::zeros(), in_norm: [true, true, true, true, false, false, false, false] };
+        let tol = reached.tolerance(&scale, steering);
         // At most an eighth of the natural period per step: the switching
         // functions and the twist extrema are sampled inside each step.
         let h_max = std::f64::consts::TAU / omega / 8.0;
@@ -403,7 +404,10 @@ impl<S: Stepper<N>> Integration<S> {
         (seg.end, seg.pending) = Self::locate_event(&self.pt, &self.y, &seg.dense);
         Self::locate_twist_extrema(k, seg);
         self.seg_live = true;
-        if self.reached.include(&self.stepper.y()) {
+        // What the run reaches: the step's end, or the event that cuts it
+        // (past it the step went on in the old mode, which the run never had).
+        let reached = if seg.pending.is_some() { mechanical_state(&seg.dense, seg.end) } else { self.stepper.y() };
+        if self.reached.include(&reached) {
             self.rescale();
         }
         Ok(())
@@ -413,10 +417,10 @@ impl<S: Stepper<N>> Integration<S> {
     #[cold]
     #[inline(never)]
     fn rescale(&mut self) {
-        let abs = self.reached.error_scale(&self.scale) * self.tol.rel;
-        if abs != self.tol.abs {
-            self.tol.abs = abs;
-            self.stepper.set_tolerance(self.tol);
+        let tol = self.reached.tolerance(&self.scale, self.tol);
+        if tol != self.tol {
+            self.tol = tol;
+            self.stepper.set_tolerance(tol);
         }
     }
 

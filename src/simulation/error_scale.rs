@@ -5,6 +5,7 @@
 
 use crate::model::params::Parameters;
 use crate::model::powertrain::{State, DTHETA, N, PHI2, THETA, W2};
+use crate::solver::Tolerance;
 use nalgebra::SVector;
 
 /// Characteristic magnitudes of the state from the data alone: the largest
@@ -18,12 +19,13 @@ pub(super) fn state_scale(params: &Parameters) -> State {
     // Finite even for extreme (valid) data, or the error control would vanish.
     let twist = (torque / params.k).min(1e300);
     let speed = params.wn.max(params.w0.abs());
-    SVector::<f64, N>::from([twist, twist.max(1.0), twist * omega, speed, 0.0, 0.0, 0.0, 0.0])
+    SVector::<f64, N>::from([twist, twist.max(1.0), (twist * omega).min(1e300), speed, 0.0, 0.0, 0.0, 0.0])
 }
 
-/// The largest magnitudes a run has reached at the ends of its steps: the
-/// twist, the deck angle, and one speed (the largest of w1, w2 and the twist
-/// rate), since the speeds' errors count against the largest speed of the run.
+/// The largest magnitudes a run has reached at the ends of its steps (or at
+/// the event that cut a step short): the twist, the deck angle, and one
+/// speed (the largest of w1, w2 and the twist rate), since the speeds'
+/// errors count against the largest speed of the run.
 /// Each is kept no larger than the data's scale allows it to matter (`caps`),
 /// so that a deck angle that grows all run long does not rebuild the
 /// weights at every step.
@@ -76,6 +78,12 @@ impl Reached {
     /// reaches 0.27 rad/s where the data's largest torque over k, times
     /// omega, says 41, and errors measured against 41 are 150 times too
     /// large against the speeds the run has.
+    /// The stepper's tolerance: `base` (its relative target and steering
+    /// components) with the absolute weights of `error_scale`. The one place
+    /// they are built, so that a restored run steps with the very same.
+    pub(super) fn tolerance(&self, data: &State, base: Tolerance<N>) -> Tolerance<N> {
+        Tolerance { abs: self.error_scale(data) * base.rel, ..base }
+    }
     pub(super) fn error_scale(&self, data: &State) -> State {
         let mut s = *data;
         for (i, v) in [(THETA, self.twist), (PHI2, self.deck_angle), (DTHETA, self.speed), (W2, self.speed)] {

@@ -340,7 +340,7 @@ where
         return Err(StateError::Corrupt { what: "brake applied without an emergency stop, or the reverse" });
     }
     // The weights the run stepped with: they follow the magnitudes reached.
-    let tol = crate::solver::Tolerance { abs: reached.error_scale(&run.scale) * run.tol.rel, ..run.tol };
+    let tol = reached.tolerance(&run.scale, run.tol);
     let mut stepper = run.stepper;
     stepper.set_tolerance(tol);
     stepper.restore(&mut r).map_err(corrupt)?;

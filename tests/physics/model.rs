@@ -330,6 +330,34 @@ fn snapshot_restores_the_continuation_bit_for_bit() {
     }
 }
 
+/// A restored run restarts with the weights it stepped with: an input change
+/// right after the restore restarts the stepper before any step could
+/// rebuild them (an emergency stop, or a new load torque).
+#[test]
+fn a_restored_run_restarts_on_an_input_change_as_the_original() {
+    let changes = [
+        Inputs { emergency_stop: true, ..Inputs::default() },
+        Inputs { load_torque: 3.0, ..Inputs::default() },
+    ];
+    for (what, p) in load_case_variants() {
+        for t_snap in [0.3, 2.345, 6.0] {
+            for change in changes {
+                let mut a = sim(p, 1e-6);
+                run_to(&mut a, t_snap);
+                let mut bytes = Vec::new();
+                a.serialize(&mut bytes);
+                let mut b = Simulation::deserialize(&bytes, &p).expect("own state");
+                for s in [&mut a, &mut b] {
+                    s.set_inputs(change);
+                    run_to(s, t_snap + 2.0);
+                }
+                assert_eq!(a.outputs(), b.outputs(), "{what}, snapshot at {t_snap} s, then {change:?}");
+                assert_eq!(a.stats(), b.stats(), "{what}, snapshot at {t_snap} s, then {change:?}");
+            }
+        }
+    }
+}
+
 #[test]
 fn snapshot_refuses_corrupt_or_foreign_bytes() {
     use movable_bridge_powertrain::simulation::StateError;

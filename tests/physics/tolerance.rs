@@ -9,10 +9,11 @@
 //! Its own seed (`TOLERANCE_SEED=<n>`, `TOLERANCE_CASES=<n>` explore others).
 //!
 //! Met on the default seed and on 49 of the 50 others tried (odd seeds
-//! 1-99; seed 61 misses at 10.7 tol at 1e-5: a slip-ring braking run whose
-//! brake does not stop it, its 25 hold-and-slip cycles drifting by 9.7e-6 s
-//! in all, which the steep swing the run ends in turns into 10.7 tol; worst tol-multiples in
-//! README.md, "Stiff modes and events (issue 12)"). Each miss traced had
+//! 1-99; seed 61 misses at 10.8 tol at 1e-5: a slip-ring braking run
+//! whose brake does not stop it, its 25 hold-and-slip cycles drifting by
+//! 9.8e-6 s in all, which the steep swing it ends in turns into 10.8 tol;
+//! worst tol-multiples in README.md, "Stiff modes and events (issue
+//! 12)"). Each miss traced had
 //! its cause in the stepper or its error weights, found with per-step
 //! diagnostics (true local and dense error of every step against a fine
 //! sub-stepping, the Jacobian's eigenvalues), and fixed there; the ranges
