@@ -21,7 +21,9 @@ import json
 import logging
 import os
 import resource
+import signal
 import sys
+import threading
 import time
 
 HERE = os.path.dirname(os.path.abspath(__file__))
@@ -242,6 +244,9 @@ def run(args):
         if not done:
             parts.remove()  # nothing ran: no unfinished sweep to leave behind
         raise
+    # Only the main thread may set a handler (sweep() can be a library call).
+    _interrupted.clear()
+    previous_sigint = signal.signal(signal.SIGINT, _note_interrupt) if threading.current_thread() is threading.main_thread() else None
     try:
         t_run = time.perf_counter()
         stats["cluster_start_s"] = t_run - t_cluster
@@ -260,6 +265,8 @@ def run(args):
               f"Run the same command with --resume to continue.", file=sys.stderr)
         raise SystemExit(130)
     finally:
+        if previous_sigint is not None:
+            signal.signal(signal.SIGINT, previous_sigint)
         if client is not None:
             client.close()
         if cluster is not None:
@@ -282,6 +289,15 @@ def run(args):
         plot(args.output, args.plot, source.columns, iface)
         print(f"sweep: figure in {args.plot}", file=sys.stderr)
     return stats
+
+
+_interrupted = []
+
+
+def _note_interrupt(signum, frame):
+    """SIGINT: remembered, then raised as usual."""
+    _interrupted.append(signum)
+    raise KeyboardInterrupt
 
 
 def _sweep(client, source, done, by_kind, parts, args, stop_time, tolerance, already):
@@ -310,6 +326,12 @@ def _sweep(client, source, done, by_kind, parts, args, stop_time, tolerance, alr
         if not submit_next():
             break
     for fut in ac:
+        # A Ctrl-C whose KeyboardInterrupt never reached this loop still
+        # stops the sweep here, between two batches: the full test suite
+        # lost one in 3 of 7 runs (where it went is not known; the Dask
+        # client runs code of its own in this thread).
+        if _interrupted:
+            raise KeyboardInterrupt
         index, batch, frame = pending.pop(fut)
         try:
             result = fut.result()
