@@ -84,7 +84,7 @@ impl Reached {
     pub(super) fn tolerance(&self, data: &State, base: Tolerance<N>) -> Tolerance<N> {
         Tolerance { abs: self.error_scale(data) * base.rel, ..base }
     }
-    pub(super) fn error_scale(&self, data: &State) -> State {
+    fn error_scale(&self, data: &State) -> State {
         let mut s = *data;
         for (i, v) in [(THETA, self.twist), (PHI2, self.deck_angle), (DTHETA, self.speed), (W2, self.speed)] {
             s[i] = data[i].min(v.max(REACHED_FLOOR * data[i]));

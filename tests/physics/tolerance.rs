@@ -156,6 +156,16 @@ fn error_in_tol(a: &Run, r: &Run, tol: f64) -> f64 {
     peak.max(speed)
 }
 
+/// One set's error at each of `tols` against its own run at 1e-12, each
+/// printed under `label` and asserted within 10 tol.
+fn assert_within_ten_tol(label: &str, p: Parameters, inputs: Inputs, reference: &Run, tols: &[f64]) {
+    for &tol in tols {
+        let e = error_in_tol(&run(p, inputs, tol), reference, tol);
+        eprintln!("{label} at tol {tol:e}: {e:.2} tol");
+        assert!(e <= 10.0, "{label}, tol {tol:e}: {e:.1} tol");
+    }
+}
+
 /// One line on a set: its laws, how many periods the run spans and how
 /// many the drive line remembers, and where its error is.
 fn diagnose(case: u64, p: &Parameters, tol: f64, a: &Run, reference: &Run) -> String {
@@ -229,11 +239,7 @@ fn the_slip_ring_set_of_the_explorer_is_within_ten_tol() {
     p.motor.b0 = 10.65;
     p.motor.b1 = -5.5;
     let reference = run(p, Inputs::default(), 1e-12);
-    for tol in [1e-5, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10] {
-        let e = error_in_tol(&run(p, Inputs::default(), tol), &reference, tol);
-        eprintln!("slip-ring set at tol {tol:e}: {e:.2} tol");
-        assert!(e <= 10.0, "tol {tol:e}: {e:.1} tol");
-    }
+    assert_within_ten_tol("slip-ring set", p, Inputs::default(), &reference, &[1e-5, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10]);
 }
 
 /// A declared stop time caps the memory the local target is sized for
@@ -303,11 +309,7 @@ fn the_overloaded_slip_ring_motor_of_seed_19_is_within_ten_tol() {
     p.brake.c2 = 2.562451503201377;
     let inputs = Inputs { drive_torque: 10.466372106553834, ..Inputs::default() };
     let reference = run(p, inputs, 1e-12);
-    for tol in [1e-5, 1e-6, 1e-7, 1e-8, 1e-9] {
-        let e = error_in_tol(&run(p, inputs, tol), &reference, tol);
-        eprintln!("seed 19's slip-ring set at tol {tol:e}: {e:.2} tol");
-        assert!(e <= 10.0, "tol {tol:e}: {e:.1} tol");
-    }
+    assert_within_ten_tol("seed 19's slip-ring set", p, inputs, &reference, &[1e-5, 1e-6, 1e-7, 1e-8, 1e-9]);
 }
 
 /// Seed 37's set (case 34): a weak squirrel-cage motor closing the deck onto
@@ -346,9 +348,5 @@ fn a_weak_motor_stalled_on_the_supports_of_seed_37_is_within_ten_tol() {
     let inputs = Inputs { drive_torque: 16.6829492445803, ..Inputs::default() };
     let reference = run(p, inputs, 1e-12);
     assert!(reference.values.3 < 0.3, "test premise: the motor stalls ({} rad/s)", reference.values.3);
-    for tol in [1e-5, 1e-6, 1e-7, 1e-8, 1e-9] {
-        let e = error_in_tol(&run(p, inputs, tol), &reference, tol);
-        eprintln!("seed 37's stalled squirrel-cage set at tol {tol:e}: {e:.2} tol");
-        assert!(e <= 10.0, "tol {tol:e}: {e:.1} tol");
-    }
+    assert_within_ten_tol("seed 37's stalled squirrel-cage set", p, inputs, &reference, &[1e-5, 1e-6, 1e-7, 1e-8, 1e-9]);
 }
