@@ -22,6 +22,9 @@ pub const THETA: usize = 0;
 pub const PHI2: usize = 1;
 pub const DTHETA: usize = 2;
 pub const W2: usize = 3;
+/// The mechanical state, `THETA..=W2`, is all that `derivative` reads: the
+/// work integrals after it are quadratures along the motion.
+pub const MECHANICAL: usize = 4;
 pub const E_DRIVE: usize = 4;
 pub const E_BRAKE: usize = 5;
 pub const E_LOAD: usize = 6;

@@ -6,7 +6,7 @@ use super::error_scale::{state_scale, Reached};
 use super::queue::EventQueue;
 use super::{Event, Inputs, Outputs, SimError, Simulation};
 use crate::model::params::Parameters;
-use crate::model::powertrain::{Loads, Powertrain, State, Switch, Transition, DTHETA, N, PHI2, THETA, W2};
+use crate::model::powertrain::{Loads, Powertrain, State, Switch, Transition, DTHETA, MECHANICAL, N, PHI2, THETA, W2};
 use crate::solver::{
     roots::{bracketed_root, root_bracket},
     DenseOutput, DenseVisitor, Dop853, Dopri5, OdeSystem, SMatrix, StepError, Stepper, Switching, Tolerance,
@@ -17,6 +17,8 @@ use std::cell::Cell;
 struct ModeRhs<'a>(&'a Powertrain);
 
 impl OdeSystem<N> for ModeRhs<'_> {
+    /// The work integrals are quadratures: only the mechanical state is read.
+    const STATES_READ: usize = MECHANICAL;
     #[inline]
     fn rhs(&self, _t: f64, y: &State) -> State {
         self.0.derivative(y)

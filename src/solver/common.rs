@@ -16,11 +16,33 @@ pub(crate) fn stage<const N: usize, const M: usize>(
     c: [f64; M],
     k: [&SVector<f64, N>; M],
 ) -> SVector<f64, N> {
+    stage_read(N, y, h, c, k)
+}
+
+/// `stage` for a stage that only the right-hand side reads: its first
+/// `read` components (`OdeSystem::STATES_READ`); the rest, quadratures
+/// that no right-hand side reads, stay those of `y`. A solution point,
+/// which is kept, dense-interpolated and reported, needs `stage`.
+#[inline(always)]
+pub(crate) fn stage_read<const N: usize, const M: usize>(
+    read: usize,
+    y: &SVector<f64, N>,
+    h: f64,
+    c: [f64; M],
+    k: [&SVector<f64, N>; M],
+) -> SVector<f64, N> {
     let mut out = *y;
-    for i in 0..N {
+    for i in 0..read.min(N) {
         out[i] += h * sum_of_products(&c, &k, i);
     }
     out
+}
+
+/// Whether every steering component is among the first `read`: what
+/// `stage_read` and `lin_comb_read` take for granted (checked in debug
+/// builds by the pairs).
+pub(crate) fn steering_is_read<const N: usize>(tol: &Tolerance<N>, read: usize) -> bool {
+    (0..N).all(|i| !tol.in_norm[i] || i < read)
 }
 
 /// `sum_j c[j] k[j][i]`, from the first term: a sum started at 0.0 costs an
@@ -42,8 +64,19 @@ pub(crate) fn lin_comb<const N: usize, const M: usize>(
     c: [f64; M],
     k: [&SVector<f64, N>; M],
 ) -> SVector<f64, N> {
+    lin_comb_read(N, c, k)
+}
+
+/// `lin_comb` for an error estimate, which steers only through read
+/// components: the first `read`, the rest zero.
+#[inline(always)]
+pub(crate) fn lin_comb_read<const N: usize, const M: usize>(
+    read: usize,
+    c: [f64; M],
+    k: [&SVector<f64, N>; M],
+) -> SVector<f64, N> {
     let mut out = SVector::<f64, N>::zeros();
-    for i in 0..N {
+    for i in 0..read.min(N) {
         out[i] = sum_of_products(&c, &k, i);
     }
     out

@@ -262,43 +262,48 @@ impl<const N: usize> Dop853<N> {
     /// write it into `out`. Errors as for `Dopri5::step_into`; a NaN in the
     /// dense-output stages is also `NonFinite`, with the state left at the
     /// step start.
-    pub fn step_into(&mut self, sys: &impl OdeSystem<N>, out: &mut Dense853<N>) -> Result<(), StepError> {
-        use common::stage;
+    pub fn step_into<Sys: OdeSystem<N>>(&mut self, sys: &Sys, out: &mut Dense853<N>) -> Result<(), StepError> {
+        use common::{stage, stage_read};
         let t = self.t;
         let y = self.y;
         let k1 = self.f;
         common::check_start(t, &y, &k1)?;
         // The fastest own rate at the step start, once it is asked.
         let mut rho: Option<f64> = None;
+        // Stages 2 to 12 and 14 to 16 are read only by the right-hand side,
+        // the error estimates only where they steer (among the read components).
+        let read = Sys::STATES_READ;
+        debug_assert!(common::steering_is_read(&self.tol, read), "a steering component the right-hand side does not read");
         loop {
             let h = self.ctl.trial(t)?;
-            let k2 = self.rhs(sys, t + C2 * h, &stage(&y, h, [A21], [&k1]))?;
-            let k3 = self.rhs(sys, t + C3 * h, &stage(&y, h, [A31, A32], [&k1, &k2]))?;
-            let k4 = self.rhs(sys, t + C4 * h, &stage(&y, h, [A41, A43], [&k1, &k3]))?;
+            let k2 = self.rhs(sys, t + C2 * h, &stage_read(read, &y, h, [A21], [&k1]))?;
+            let k3 = self.rhs(sys, t + C3 * h, &stage_read(read, &y, h, [A31, A32], [&k1, &k2]))?;
+            let k4 = self.rhs(sys, t + C4 * h, &stage_read(read, &y, h, [A41, A43], [&k1, &k3]))?;
             let k5 = self.rhs(
                 sys,
                 t + C5 * h,
-                &stage(&y, h, [A51, A53, A54], [&k1, &k3, &k4]),
+                &stage_read(read, &y, h, [A51, A53, A54], [&k1, &k3, &k4]),
             )?;
             let k6 = self.rhs(
                 sys,
                 t + C6 * h,
-                &stage(&y, h, [A61, A64, A65], [&k1, &k4, &k5]),
+                &stage_read(read, &y, h, [A61, A64, A65], [&k1, &k4, &k5]),
             )?;
             let k7 = self.rhs(
                 sys,
                 t + C7 * h,
-                &stage(&y, h, [A71, A74, A75, A76], [&k1, &k4, &k5, &k6]),
+                &stage_read(read, &y, h, [A71, A74, A75, A76], [&k1, &k4, &k5, &k6]),
             )?;
             let k8 = self.rhs(
                 sys,
                 t + C8 * h,
-                &stage(&y, h, [A81, A84, A85, A86, A87], [&k1, &k4, &k5, &k6, &k7]),
+                &stage_read(read, &y, h, [A81, A84, A85, A86, A87], [&k1, &k4, &k5, &k6, &k7]),
             )?;
             let k9 = self.rhs(
                 sys,
                 t + C9 * h,
-                &stage(
+                &stage_read(
+                    read,
                     &y,
                     h,
                     [A91, A94, A95, A96, A97, A98],
@@ -308,14 +313,16 @@ impl<const N: usize> Dop853<N> {
             let k10 = self.rhs(
                 sys,
                 t + C10 * h,
-                &stage(
+                &stage_read(
+                    read,
                     &y,
                     h,
                     [A101, A104, A105, A106, A107, A108, A109],
                     [&k1, &k4, &k5, &k6, &k7, &k8, &k9],
                 ),
             )?;
-            let y11 = stage(
+            let y11 = stage_read(
+                read,
                 &y,
                 h,
                 [A111, A114, A115, A116, A117, A118, A119, A1110],
@@ -323,7 +330,8 @@ impl<const N: usize> Dop853<N> {
             );
             let k11 = self.rhs(sys, t + C11 * h, &y11)?;
             let t1 = t + h;
-            let y12 = stage(
+            let y12 = stage_read(
+                read,
                 &y,
                 h,
                 [A121, A124, A125, A126, A127, A128, A129, A1210, A1211],
@@ -351,8 +359,9 @@ impl<const N: usize> Dop853<N> {
             // factor of ten (it is slaved to the slow ones, so the stage
             // differences hardly point along it): where the blend alone
             // would accept, the Jacobian's diagonal decides.
-            let e3 = bsum - common::lin_comb([BHH1, BHH2, BHH3], [&k1, &k9, &k12]);
-            let e5 = common::lin_comb(
+            let e3 = bsum - common::lin_comb_read(read, [BHH1, BHH2, BHH3], [&k1, &k9, &k12]);
+            let e5 = common::lin_comb_read(
+                read,
                 [ER1, ER6, ER7, ER8, ER9, ER10, ER11, ER12],
                 [&k1, &k6, &k7, &k8, &k9, &k10, &k11, &k12],
             );
@@ -398,7 +407,8 @@ impl<const N: usize> Dop853<N> {
                     let k14 = self.rhs(
                         sys,
                         t + C14 * h,
-                        &stage(
+                        &stage_read(
+                            read,
                             &y,
                             h,
                             [A141, A147, A148, A149, A1410, A1411, A1412, A1413],
@@ -408,7 +418,8 @@ impl<const N: usize> Dop853<N> {
                     let k15 = self.rhs(
                         sys,
                         t + C15 * h,
-                        &stage(
+                        &stage_read(
+                            read,
                             &y,
                             h,
                             [A151, A156, A157, A158, A1511, A1512, A1513, A1514],
@@ -418,7 +429,8 @@ impl<const N: usize> Dop853<N> {
                     let k16 = self.rhs(
                         sys,
                         t + C16 * h,
-                        &stage(
+                        &stage_read(
+                            read,
                             &y,
                             h,
                             [A161, A166, A167, A168, A169, A1613, A1614, A1615],

@@ -109,7 +109,7 @@ impl<const N: usize> Dopri5<N> {
     /// On error the state (t, y, f) is left as it was, and `out` too; `stats`
     /// still counts the evaluations spent. `NonFinite` reports the start time
     /// of the step.
-    pub fn step_into(&mut self, sys: &impl OdeSystem<N>, out: &mut DenseStep<N>) -> Result<(), StepError> {
+    pub fn step_into<Sys: OdeSystem<N>>(&mut self, sys: &Sys, out: &mut DenseStep<N>) -> Result<(), StepError> {
         let t = self.t;
         let y = self.y;
         let k1 = self.f;
@@ -119,26 +119,30 @@ impl<const N: usize> Dopri5<N> {
         // mode's bound on the rate lets a step reach it).
         let capped = self.ctl.h.abs() * self.ctl.rate_bound >= OWN_RATE_BOUND
             && self.ctl.cap(OWN_RATE_BOUND / sys.own_rate(&self.tol, t, &y, &k1));
+        // Stages 2 to 6 are read only by the right-hand side, the error
+        // estimate only where it steers (among the read components).
+        let read = Sys::STATES_READ;
+        debug_assert!(common::steering_is_read(&self.tol, read), "a steering component the right-hand side does not read");
         loop {
             let h = self.ctl.trial(t)?;
-            let k2 = self.rhs(sys, t + C2 * h, &common::stage(&y, h, [A21], [&k1]))?;
+            let k2 = self.rhs(sys, t + C2 * h, &common::stage_read(read, &y, h, [A21], [&k1]))?;
             let k3 = self.rhs(
                 sys,
                 t + C3 * h,
-                &common::stage(&y, h, [A31, A32], [&k1, &k2]),
+                &common::stage_read(read, &y, h, [A31, A32], [&k1, &k2]),
             )?;
             let k4 = self.rhs(
                 sys,
                 t + C4 * h,
-                &common::stage(&y, h, [A41, A42, A43], [&k1, &k2, &k3]),
+                &common::stage_read(read, &y, h, [A41, A42, A43], [&k1, &k2, &k3]),
             )?;
             let k5 = self.rhs(
                 sys,
                 t + C5 * h,
-                &common::stage(&y, h, [A51, A52, A53, A54], [&k1, &k2, &k3, &k4]),
+                &common::stage_read(read, &y, h, [A51, A52, A53, A54], [&k1, &k2, &k3, &k4]),
             )?;
             let t1 = t + h;
-            let y6 = common::stage(&y, h, [A61, A62, A63, A64, A65], [&k1, &k2, &k3, &k4, &k5]);
+            let y6 = common::stage_read(read, &y, h, [A61, A62, A63, A64, A65], [&k1, &k2, &k3, &k4, &k5]);
             let k6 = self.rhs(sys, t1, &y6)?;
             let y1 = common::stage(&y, h, [A71, A73, A74, A75, A76], [&k1, &k3, &k4, &k5, &k6]);
             if !common::all_finite(&y1) {
@@ -147,7 +151,8 @@ impl<const N: usize> Dopri5<N> {
             }
             let k7 = self.rhs(sys, t1, &y1)?;
 
-            let e = common::lin_comb(
+            let e = common::lin_comb_read(
+                read,
                 [E1 * h, E3 * h, E4 * h, E5 * h, E6 * h, E7 * h],
                 [&k1, &k3, &k4, &k5, &k6, &k7],
             );

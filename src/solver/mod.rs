@@ -414,6 +414,13 @@ impl_explicit!(Dop853, 8);
 /// gives them, the others get forward differences (N + 1 extra rhs calls
 /// per step, not counted in `Stats`).
 pub trait OdeSystem<const N: usize> {
+    /// The right-hand side reads only the first `STATES_READ` components of
+    /// `y`; the others are quadratures (integrals along the solution, such
+    /// as the powertrain's work integrals), which no stage reads back. The
+    /// pairs then form only these components of their intermediate stages:
+    /// each quadrature still gets its full solution and dense output. The
+    /// steering components (`Tolerance::in_norm`) must be among them.
+    const STATES_READ: usize = N;
     fn rhs(&self, t: f64, y: &SVector<f64, N>) -> SVector<f64, N>;
     /// df/dy at `(t, y)`, with `f = f(t, y)` given.
     fn jacobian(&self, t: f64, y: &SVector<f64, N>, f: &SVector<f64, N>) -> SMatrix<f64, N, N> {

@@ -135,8 +135,8 @@ impl<const N: usize> Rodas4<N> {
     /// write it into `out`. Errors and the state left on error as for
     /// `Dopri5::step_into`; a singular iteration matrix counts as a rejected
     /// trial.
-    pub fn step_into(&mut self, sys: &impl OdeSystem<N>, out: &mut DenseRodas<N>) -> Result<(), StepError> {
-        use common::stage;
+    pub fn step_into<Sys: OdeSystem<N>>(&mut self, sys: &Sys, out: &mut DenseRodas<N>) -> Result<(), StepError> {
+        use common::{stage, stage_read};
         let t = self.t;
         let y = self.y;
         let f0 = self.f;
@@ -146,6 +146,10 @@ impl<const N: usize> Rodas4<N> {
         if !(jac.iter().all(|x| x.is_finite()) && common::all_finite(&ft)) {
             return Err(StepError::NonFinite { t });
         }
+        // Stages 2 to 4 are read only by the right-hand side (5 and 6 are
+        // the embedded and the main solution).
+        let read = Sys::STATES_READ;
+        debug_assert!(common::steering_is_read(&self.tol, read), "a steering component the right-hand side does not read");
         loop {
             let h = self.ctl.trial(t)?;
             let m = SMatrix::<f64, N, N>::identity() * (1.0 / (GAMMA * h)) - jac;
@@ -159,17 +163,17 @@ impl<const N: usize> Rodas4<N> {
                 self.ctl.judge(&CONTROL, f64::INFINITY, h);
                 continue;
             };
-            let f2 = self.rhs(sys, t + C2 * h, &stage(&y, 1.0, [A21], [&u1]))?;
+            let f2 = self.rhs(sys, t + C2 * h, &stage_read(read, &y, 1.0, [A21], [&u1]))?;
             let Some(u2) = solve(stage(&f2, 1.0, [h * D2, C21 / h], [&ft, &u1])) else {
                 self.ctl.judge(&CONTROL, f64::INFINITY, h);
                 continue;
             };
-            let f3 = self.rhs(sys, t + C3 * h, &stage(&y, 1.0, [A31, A32], [&u1, &u2]))?;
+            let f3 = self.rhs(sys, t + C3 * h, &stage_read(read, &y, 1.0, [A31, A32], [&u1, &u2]))?;
             let Some(u3) = solve(stage(&f3, 1.0, [h * D3, C31 / h, C32 / h], [&ft, &u1, &u2])) else {
                 self.ctl.judge(&CONTROL, f64::INFINITY, h);
                 continue;
             };
-            let f4 = self.rhs(sys, t + C4 * h, &stage(&y, 1.0, [A41, A42, A43], [&u1, &u2, &u3]))?;
+            let f4 = self.rhs(sys, t + C4 * h, &stage_read(read, &y, 1.0, [A41, A42, A43], [&u1, &u2, &u3]))?;
             let Some(u4) = solve(stage(&f4, 1.0, [h * D4, C41 / h, C42 / h, C43 / h], [&ft, &u1, &u2, &u3])) else {
                 self.ctl.judge(&CONTROL, f64::INFINITY, h);
                 continue;

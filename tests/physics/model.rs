@@ -840,3 +840,45 @@ fn a_snapshot_keeps_the_run_length_it_was_set_up_for() {
         assert!(matches!(Simulation::deserialize(&bad, &p), Err(StateError::Corrupt { .. })), "flag {flag}, length {value} accepted");
     }
 }
+
+/// The steppers form only the mechanical components of their intermediate
+/// stages (`OdeSystem::STATES_READ`): that is exact only if no law reads
+/// the work integrals. In every mode of every law, the derivative with the
+/// integrals at zero and at garbage (NaN, huge) must agree bit for bit.
+#[test]
+fn the_derivative_reads_only_the_mechanical_state() {
+    use movable_bridge_powertrain::model::powertrain::{BrakeMode, DeckMode, Loads, DTHETA, MECHANICAL, N, PHI2, THETA, W2};
+    let mut checked = 0;
+    for load_case in [LoadCase::OpeningFromClosed, LoadCase::AcceleratingAtSpeed, LoadCase::BrakingAtFullSpeed] {
+        for drive in [DriveLaw::Constant, DriveLaw::SquirrelCage, DriveLaw::SlipRing, DriveLaw::External] {
+            for law in [BrakeLaw::Constant, BrakeLaw::Smoothed] {
+                let mut p = Parameters { load_case, drive, ..Parameters::default() };
+                p.brake.law = law;
+                let (mut pt, y0) = Powertrain::new(&p, Loads { drive_torque: 3.0, load_torque: -1.0 }).expect("valid");
+                for brake in [BrakeMode::Released, BrakeMode::Forward, BrakeMode::Backward, BrakeMode::Stuck] {
+                    for deck in [DeckMode::Free, DeckMode::OnSupports] {
+                        for (emergency_stop, brake_clipped) in [(false, false), (true, false), (true, true)] {
+                            (pt.modes.brake, pt.modes.deck, pt.modes.emergency_stop, pt.modes.brake_clipped) = (brake, deck, emergency_stop, brake_clipped);
+                            let mut y = y0;
+                            (y[THETA], y[PHI2], y[DTHETA], y[W2]) = (0.37, 1.9, -2.3, 41.0);
+                            let clean = pt.derivative(&y);
+                            for garbage in [f64::NAN, 1e300, -7.0] {
+                                for i in MECHANICAL..N {
+                                    y[i] = garbage;
+                                }
+                                let d = pt.derivative(&y);
+                                assert!(
+                                    (0..N).all(|i| d[i].to_bits() == clean[i].to_bits()),
+                                    "{load_case:?}, {drive:?} drive, {law:?} brake, {:?}: {d} vs {clean}",
+                                    pt.modes
+                                );
+                                checked += 1;
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+    assert_eq!(checked, 3 * 4 * 2 * 4 * 2 * 3 * 3);
+}
