@@ -84,13 +84,15 @@ pub(crate) fn lin_comb_read<const N: usize, const M: usize>(
 
 #[inline(always)]
 pub(crate) fn all_finite<const N: usize>(v: &SVector<f64, N>) -> bool {
-    // No early exit: the common all-finite case is then a few vector
-    // compares instead of one branch per component (hot: every stage).
-    let mut ok = true;
+    // x * 0 is +-0 for a finite x and NaN for an infinite or NaN one, and a
+    // sum of zeros never overflows: one compare for the vector, and the
+    // products and sums pair up in SIMD registers (hot: every stage; the
+    // per-component is_finite with its masks cost 8 % of a plain run).
+    let mut lanes = [0.0f64; 2];
     for i in 0..N {
-        ok &= v[i].is_finite();
+        lanes[i % 2] += v[i] * 0.0;
     }
-    ok
+    lanes[0] + lanes[1] == 0.0
 }
 
 /// Below this |h| the step no longer changes t by more than a few ulps, so
