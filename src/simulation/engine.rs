@@ -92,6 +92,8 @@ impl<D: Default> Default for Segment<D> {
 /// showed in the plain case).
 struct TwistExtrema<'a> {
     k: f64,
+    /// The run's peak so far: an extremum can only count above it.
+    peak: f64,
     end: f64,
     candidates: &'a mut [(f64, f64); MAX_CANDIDATES],
     n: &'a mut usize,
@@ -101,6 +103,14 @@ impl DenseVisitor<N> for TwistExtrema<'_> {
     type Out = ();
     fn visit<D: DenseOutput<N>>(self, d: &D) {
         let (t0, end, k) = (d.t0(), self.end, self.k);
+        // Where the step's enclosure of the spring torque stays below the
+        // peak, no extremum in it can become one (the peak only grows, and
+        // `commit` takes a candidate only above it): the search, five
+        // slopes a step, is skipped. Most steps after the first swing.
+        let (lo, hi) = d.range_of(&[(THETA, k)]);
+        if lo.abs().max(hi.abs()) < self.peak {
+            return;
+        }
         let slope = |t: f64| d.eval_derivative_component(THETA, t);
         let (mut ta, mut da) = (t0, slope(t0));
         let width = d.t1() - t0;
@@ -404,7 +414,7 @@ impl<S: Stepper<N>> Integration<S> {
         let seg = &mut self.seg;
         seg.n_candidates = 0;
         (seg.end, seg.pending) = Self::locate_event(&self.pt, &self.y, &seg.dense);
-        Self::locate_twist_extrema(k, seg);
+        Self::locate_twist_extrema(k, self.peak, seg);
         self.seg_live = true;
         // What the run reaches: the step's end, or the event that cuts it
         // (past it the step went on in the old mode, which the run never had).
@@ -515,9 +525,9 @@ impl<S: Stepper<N>> Integration<S> {
 
     /// Where the twist has an extremum inside the segment: roots of the slope
     /// of its own interpolant, so that no sample between them can exceed it.
-    fn locate_twist_extrema(k: f64, seg: &mut Segment<S::Dense>) {
+    fn locate_twist_extrema(k: f64, peak: f64, seg: &mut Segment<S::Dense>) {
         let Segment { dense, end, candidates, n_candidates, .. } = seg;
-        dense.visit(TwistExtrema { k, end: *end, candidates, n: n_candidates });
+        dense.visit(TwistExtrema { k, peak, end: *end, candidates, n: n_candidates });
     }
 
     /// Fold the segment's extrema in `(t_from, t_c]`, and the value at `t_c`,
