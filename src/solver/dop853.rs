@@ -267,7 +267,10 @@ impl<const N: usize> Dop853<N> {
         let t = self.t;
         let y = self.y;
         let k1 = self.f;
-        common::check_start(t, &y, &k1)?;
+        // y and k1 get no check of their own (2 % of a plain run): they were
+        // checked as the last step's solution and its rhs, and whatever else
+        // set them, both enter this step's solution with a nonzero weight
+        // (b1 != 0), whose check fails the step with the same error.
         // The fastest own rate at the step start, once it is asked.
         let mut rho: Option<f64> = None;
         // Stages 2 to 12 and 14 to 16 are read only by the right-hand side,

@@ -113,7 +113,10 @@ impl<const N: usize> Dopri5<N> {
         let t = self.t;
         let y = self.y;
         let k1 = self.f;
-        common::check_start(t, &y, &k1)?;
+        // y and k1 get no check of their own (2 % of a plain run): they were
+        // checked as the last step's solution and its rhs, and whatever else
+        // set them, both enter this step's solution with a nonzero weight
+        // (b1 != 0), whose check fails the step with the same error.
         // The error estimate is trusted only up to h max |J_ii| =
         // OWN_RATE_BOUND: a longer step is cut to it (asked only where the
         // mode's bound on the rate lets a step reach it).
