@@ -113,12 +113,18 @@ pub struct SlipRing {
     pub sb: f64,
     pub b0: f64,
     pub b1: f64,
+    /// `last_tooth`, fixed by the data: the branch bounds ask it at every
+    /// rhs call and switch evaluation, and its `ceil` is a software call
+    /// on the baseline x86-64 (no SSE4.1 `roundsd`).
+    last: i32,
 }
 
 impl SlipRing {
     pub fn from_data(m: &MotorData) -> Result<Self, ParamError> {
         let cage = SquirrelCage::from_data(m)?;
-        Ok(SlipRing { cage, mbd: m.mbd, sb: m.sb, b0: m.b0, b1: m.b1 })
+        let mut ring = SlipRing { cage, mbd: m.mbd, sb: m.sb, b0: m.b0, b1: m.b1, last: 0 };
+        ring.last = ring.count_last_tooth();
+        Ok(ring)
     }
 
     /// Per-unit speed of the breakdown point, where the saw-tooth ends.
@@ -130,6 +136,10 @@ impl SlipRing {
     /// an integer N, tooth N would start exactly at 1 - sb and be empty, so
     /// the closed end u = 1 - sb belongs to tooth N - 1.
     pub fn last_tooth(&self) -> i32 {
+        self.last
+    }
+
+    fn count_last_tooth(&self) -> i32 {
         let top = self.b0 * self.u_breakdown();
         // `as` saturates (and maps NaN to 0): absurd data cannot panic here.
         ((top.ceil() - 1.0).max(0.0)) as i32
