@@ -339,7 +339,7 @@ impl Powertrain {
     }
 
     /// The right-hand side of the current mode, smooth in y.
-    #[inline]
+    #[inline(always)]
     pub fn derivative(&self, y: &State) -> State {
         let w2 = y[W2];
         let w1 = y[DTHETA] + w2;
