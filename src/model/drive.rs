@@ -181,6 +181,12 @@ impl SlipRing {
         f64::from(n) / self.b0
     }
 
+    // Not inlined: inlined into the event locator, its `n >= last` was
+    // compiled ahead of the branch's tag test, onto the payload that a
+    // restored Standstill or Natural branch leaves uninitialised. The result
+    // went unused, but valgrind (scripts/leak_check.sh) refuses a jump on
+    // uninitialised bits, and rightly cannot tell.
+    #[inline(never)]
     fn tooth_upper(&self, n: i32) -> f64 {
         // The last tooth ends at 1 - sb itself, not at a rounded (n+1)/b0 that
         // could leave a one-ulp gap before the natural branch.
