@@ -187,6 +187,10 @@ pub(super) struct Integration<S: Stepper<N>> {
     pub(super) impact_energy: f64,
     /// Events located outside `advance` (input changes), reported by the next one.
     pub(super) queued: EventQueue,
+    /// How often the brake has held: from the second hold on, the run is in
+    /// stick-slip cycles and steps to a tighter local target
+    /// (`Simulation::MEMORY_PERIODS`), so a snapshot carries the count.
+    pub(super) brake_holds: u32,
 }
 
 /// The explicit pair is chosen by the tolerance: DOP853 where it needs
@@ -235,7 +239,7 @@ impl<S: Stepper<N>> Integration<S> {
         // The stepper aims at a tenth of the requested tolerance per step, less
         // on a drive line that remembers its errors long (lightly damped), so
         // that the error accumulated over its memory stays within it.
-        let local = Simulation::local_tolerance(&params, rel, run_length);
+        let local = Simulation::local_tolerance(&params, rel, run_length, false);
         let reached = Reached::of(&y, &scale);
         let steering = Tolerance { rel: local, abs: State::zeros(), in_norm: [true, true, true, true, false, false, false, false] };
         let tol = reached.tolerance(&scale, steering);
@@ -264,6 +268,7 @@ impl<S: Stepper<N>> Integration<S> {
             peak_time: start_time,
             impact_energy: 0.0,
             queued: EventQueue::default(),
+            brake_holds: 0,
         };
         run.peak = (run.pt.shaft.k * y[THETA]).abs();
         if params.load_case == crate::LoadCase::BrakingAtFullSpeed || inputs.emergency_stop {
@@ -338,8 +343,24 @@ impl<S: Stepper<N>> Integration<S> {
         }
     }
 
+    /// The local target for `brake_holds` holds (the data's, or the
+    /// stick-slip cycles' from the second on), in `base` as it is.
+    pub(super) fn local_target_for(&self, brake_holds: u32, base: Tolerance<N>) -> Tolerance<N> {
+        let stick_slip = brake_holds >= 2;
+        Tolerance { rel: Simulation::local_tolerance(&self.params, self.rel_tol, self.run_length, stick_slip), ..base }
+    }
+
     fn apply(&mut self, s: Switch) {
         let transition = self.pt.handle(s, &mut self.y);
+        if let Transition::BrakeHeld { .. } = transition {
+            self.brake_holds = self.brake_holds.saturating_add(1);
+            if self.brake_holds == 2 {
+                // The stick-slip cycles begin: the weights follow the new target.
+                let tol = self.reached.tolerance(&self.scale, self.local_target_for(self.brake_holds, self.tol));
+                self.tol = tol;
+                self.stepper.set_tolerance(tol);
+            }
+        }
         if let Transition::Landing { lost_energy } = transition {
             self.impact_energy += lost_energy;
         }

@@ -49,6 +49,13 @@ impl Simulation {
     /// `LOCAL_TOLERANCE_FLOOR`. A run with a declared stop time remembers
     /// no more periods than it lasts (periods of the coupled oscillation,
     /// the fastest, so that the count errs on the long side).
+    ///
+    /// A brake that holds again after it slipped is in stick-slip cycles,
+    /// and they remember the errors of their timing for ever, whatever the
+    /// damping: a cycle's phase is neutral, like an undamped oscillation's.
+    /// From the second hold on, the target is sized as for an undamped drive
+    /// line (tests/physics/tolerance.rs, seed 61: 25 holds in 8 s, whose
+    /// timing drifted by 9.8e-6 s at 1e-5 under the damping's memory).
     pub const MEMORY_PERIODS: f64 = 4.0;
     /// The tightest local target, that of the tightest tolerance: 1e-14 and
     /// 1e-15, asked of drive lines that remember hundreds of periods,
@@ -56,10 +63,12 @@ impl Simulation {
     pub const LOCAL_TOLERANCE_FLOOR: f64 = 1e-13;
 
     /// The stepper's local error target at the requested (clamped) `rel`,
-    /// for a run of `run_length` seconds if that is known.
-    pub fn local_tolerance(params: &Parameters, rel: f64, run_length: Option<f64>) -> f64 {
+    /// for a run of `run_length` seconds if that is known, and whether the
+    /// run is in stick-slip cycles (see `MEMORY_PERIODS`).
+    pub fn local_tolerance(params: &Parameters, rel: f64, run_length: Option<f64>, stick_slip: bool) -> f64 {
         let run_periods = run_length.map_or(f64::INFINITY, |len| len * params.natural_frequency() / std::f64::consts::TAU);
-        let memory = (Self::MEMORY_PERIODS / params.memory_periods().min(run_periods)).clamp(1e-2, 1.0);
+        let remembered = if stick_slip { run_periods } else { params.memory_periods().min(run_periods) };
+        let memory = (Self::MEMORY_PERIODS / remembered).clamp(1e-2, 1.0);
         (rel * Self::LOCAL_TOLERANCE_FACTOR * memory).max(Self::LOCAL_TOLERANCE_FLOOR)
     }
     /// At and below this relative tolerance the 8th-order pair is used.

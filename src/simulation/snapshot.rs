@@ -16,7 +16,8 @@ const TAG: &[u8; 4] = b"MBPT";
 /// 2: the method in use (explicit pair or RODAS4) and the stiffness watch.
 /// 3: the length of run it was set up for (it sizes the local error target).
 /// 4: the magnitudes the run has reached (they set the error weights).
-pub(super) const VERSION: u32 = 4;
+/// 5: how often the brake has held (stick-slip cycles tighten the target).
+pub(super) const VERSION: u32 = 5;
 const HEADER: usize = 4 + 4 + 8;
 
 const SWITCHES: [Switch; 9] = [
@@ -164,6 +165,7 @@ where
     w.f(s.reached.twist);
     w.f(s.reached.deck_angle);
     w.f(s.reached.speed);
+    w.f(f64::from(s.brake_holds));
     w.f(s.t);
     w.v(&s.y);
     w.b(s.inputs.emergency_stop);
@@ -309,6 +311,7 @@ where
         _ => Err(StateError::Corrupt { what }),
     };
     let reached = run.reached.with(magnitude("reached twist")?, magnitude("reached deck angle")?, magnitude("reached speed")?);
+    let brake_holds = r.count(f64::from(u32::MAX), "brake holds")? as u32;
     let t = r.finite("time")?;
     let y = r.v("state")?;
     let inputs = Inputs {
@@ -339,8 +342,9 @@ where
     if (brake != BrakeMode::Released) != emergency_stop {
         return Err(StateError::Corrupt { what: "brake applied without an emergency stop, or the reverse" });
     }
-    // The weights the run stepped with: they follow the magnitudes reached.
-    let tol = reached.tolerance(&run.scale, run.tol);
+    // The weights the run stepped with: they follow the magnitudes reached,
+    // and the target the holds so far set.
+    let tol = reached.tolerance(&run.scale, run.local_target_for(brake_holds, run.tol));
     let mut stepper = run.stepper;
     stepper.set_tolerance(tol);
     stepper.restore(&mut r).map_err(corrupt)?;
@@ -392,6 +396,7 @@ where
     run.peak_time = peak_time;
     run.impact_energy = impact_energy;
     run.reached = reached;
+    run.brake_holds = brake_holds;
     run.tol = tol;
     run.stepper = stepper;
     run.seg_live = seg.is_some();

@@ -210,7 +210,7 @@ fn replica<S: Stepper<N>>(c: &ClosedForm, tol: f64, on_grid: bool) -> (f64, Stat
     }
     let d = rules::derived(&p);
     let (scale, _) = error_scale_and_start(&p);
-    let local = Simulation::local_tolerance(&p, rel, None);
+    let local = Simulation::local_tolerance(&p, rel, None, false);
     let tol = Tolerance { rel: local, abs: scale * local, in_norm: [true, true, true, true, false, false, false, false] };
     let h_max = std::f64::consts::TAU / d.omega / 8.0;
     let sys = ModeRhs(pt);

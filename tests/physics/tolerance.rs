@@ -8,10 +8,7 @@
 //!
 //! Its own seed (`TOLERANCE_SEED=<n>`, `TOLERANCE_CASES=<n>` explore others).
 //!
-//! Met on the default seed and on 49 of the 50 others tried (odd seeds
-//! 1-99; seed 61 misses at 10.8 tol at 1e-5: a slip-ring braking run
-//! whose brake does not stop it, its 25 hold-and-slip cycles drifting by
-//! 9.8e-6 s in all, which the steep swing it ends in turns into 10.8 tol;
+//! Met on the default seed and on all 50 others tried (odd seeds 1-99;
 //! worst tol-multiples in README.md, "Stiff modes and events (issue
 //! 12)"). Each miss traced had
 //! its cause in the stepper or its error weights, found with per-step
@@ -46,6 +43,13 @@
 //!   weights now follow the magnitudes the run reaches
 //!   (`simulation::error_scale`; the set has its own test below). The
 //!   misses of seeds 39, 45, 47, 79 and 89 (not traced) went with it.
+//! - Stick-slip cycles sized by the damping's memory (seed 61, 10.8 tol at
+//!   1e-5): a light J1 dragged through a weak hold by a heavy deck held and
+//!   slipped 25 times in 8 s, and the cycles' timing drifted by 9.8e-6 s,
+//!   which the steep swing the run ends in turned into 10.8 tol in w1. A
+//!   cycle's phase is neutral, so its errors are never forgotten: from the
+//!   second hold on the local target is that of an undamped drive line
+//!   (`Simulation::MEMORY_PERIODS`; the set has its own tests below).
 //!
 //! The test prints, for the worst set at each tolerance and for every miss,
 //! its laws, pair, steps, points on RODAS4, periods, damping ratio and
@@ -55,7 +59,7 @@
 //! has that set).
 
 use movable_bridge_powertrain::model::params::{BrakeLaw, Direction, DriveLaw, LoadCase, Parameters};
-use movable_bridge_powertrain::{Inputs, Simulation};
+use movable_bridge_powertrain::{Event, Inputs, Simulation};
 
 /// xorshift64*: a small generator with a fixed seed, so a failure reproduces.
 struct Rng(u64);
@@ -349,4 +353,78 @@ fn a_weak_motor_stalled_on_the_supports_of_seed_37_is_within_ten_tol() {
     let reference = run(p, inputs, 1e-12);
     assert!(reference.values.3 < 0.3, "test premise: the motor stalls ({} rad/s)", reference.values.3);
     assert_within_ten_tol("seed 37's stalled squirrel-cage set", p, inputs, &reference, &[1e-5, 1e-6, 1e-7, 1e-8, 1e-9]);
+}
+
+/// A brake in stick-slip cycles: a light J1 dragged through a weak hold by a
+/// heavy deck (seed 61's case 56, 25 holds in 8 s).
+fn stick_slip_set() -> (Parameters, Inputs) {
+    let mut p = Parameters {
+        load_case: LoadCase::BrakingAtFullSpeed,
+        direction: Direction::Opening,
+        drive: DriveLaw::SlipRing,
+        j1: 0.020088487333784166,
+        j2: 0.376593049316914,
+        k: 4.038969574531266,
+        c: 0.03146715309287445,
+        m1: -8.896314765389025,
+        m2: 8.880825621538245,
+        wn: 34.85423650267345,
+        w0: 5.0,
+        preloaded: true,
+        ..Parameters::default()
+    };
+    p.motor = movable_bridge_powertrain::model::params::MotorData { mst: 5.488789967455773, mbd: 6.952367335102869, sb: 0.529586003755841, sn: 0.03, b0: 12.239809169157342, b1: -1.586362768196607 };
+    p.brake.law = BrakeLaw::Smoothed;
+    p.brake.mmax = 38.909117313031786;
+    p.brake.mhold = 1.6342062806211939;
+    p.brake.c1 = 7.701508531301436;
+    p.brake.c2 = 0.05439511115099006;
+    p.brake.normalize = true;
+    (p, Inputs { drive_torque: 17.496255625278486, ..Inputs::default() })
+}
+
+/// From the second hold on, a run in stick-slip cycles steps to a tighter
+/// local target (`Simulation::MEMORY_PERIODS`); a snapshot taken there
+/// carries the count of holds, so the restored run steps to the same
+/// target and continues bit for bit (it would not with the count dropped:
+/// the damping's target is 32 times looser).
+#[test]
+fn a_run_in_stick_slip_cycles_keeps_its_target_across_a_snapshot() {
+    let (p, inputs) = stick_slip_set();
+    let mut a = Simulation::new(p, 0.0, Some(1e-5), inputs).unwrap();
+    let loose = a.local_target();
+    let holds = events_to(&mut a, 2.0).iter().filter(|e| matches!(e, Event::BrakeHeld { .. })).count();
+    assert!(holds >= 2, "{holds} holds by 2 s");
+    assert!((a.local_target() - 1e-5 * 0.1 * 1e-2).abs() <= 1e-18, "target {:e} after {holds} holds (was {loose:e})", a.local_target());
+    let mut bytes = Vec::new();
+    a.serialize(&mut bytes);
+    let mut b = Simulation::deserialize(&bytes, &p).expect("own state");
+    assert_eq!(b.local_target(), a.local_target());
+    let (ea, eb) = (events_to(&mut a, 5.0), events_to(&mut b, 5.0));
+    assert_eq!(ea, eb);
+    assert_eq!((a.outputs(), a.stats()), (b.outputs(), b.stats()));
+    // One hold alone (the default braking run stops and stays) keeps the data's target.
+    let braking = Parameters { load_case: LoadCase::BrakingAtFullSpeed, ..Parameters::default() };
+    let mut s = Simulation::new(braking, 0.0, Some(1e-5), Inputs::default()).unwrap();
+    let before = s.local_target();
+    let holds = events_to(&mut s, 10.0).iter().filter(|e| matches!(e, Event::BrakeHeld { .. })).count();
+    assert_eq!((holds, s.local_target()), (1, before));
+}
+
+/// Seed 61's case 56: the brake holds and slips 25 times in 8 s. Under the
+/// damping's memory (12.5 periods) the cycles' timing drifted by 9.8e-6 s
+/// at 1e-5, which the steep swing the run ends in (about 2400 rad/s^2)
+/// turned into 10.8 tol in w1; the cycles now count as a memory without end.
+#[test]
+fn the_stick_slip_cycles_of_seed_61_are_within_ten_tol() {
+    let (p, inputs) = stick_slip_set();
+    let reference = run(p, inputs, 1e-12);
+    assert_within_ten_tol("seed 61's stick-slip set", p, inputs, &reference, &[1e-5, 1e-6, 1e-7, 1e-8, 1e-9]);
+}
+
+/// The events of a run up to `t`.
+fn events_to(s: &mut Simulation, t: f64) -> Vec<Event> {
+    let mut ev = Vec::new();
+    s.advance(t, &mut |e| ev.push(*e)).expect("advance");
+    ev
 }
