@@ -55,6 +55,11 @@ pub(super) const SETTLE_LIMIT: usize = 16;
 const EVENT_SAMPLES: usize = 8;
 /// Events in a row without the time moving before a run is declared stuck.
 pub(super) const STALL_LIMIT: u32 = 64;
+/// The brake's hold from which a run counts as in stick-slip cycles, whose
+/// timing errors are never forgotten (`Simulation::MEMORY_PERIODS`). Not
+/// the second: a hold lost once to the held oscillation's overshoot and
+/// then kept (the steep brake of issue 12) is a transient, not a cycle.
+pub(super) const STICK_SLIP_FROM_HOLD: u32 = 3;
 /// Most located extrema of the twist kept per step.
 pub(super) const MAX_CANDIDATES: usize = 8;
 
@@ -187,8 +192,8 @@ pub(super) struct Integration<S: Stepper<N>> {
     pub(super) impact_energy: f64,
     /// Events located outside `advance` (input changes), reported by the next one.
     pub(super) queued: EventQueue,
-    /// How often the brake has held: from the second hold on, the run is in
-    /// stick-slip cycles and steps to a tighter local target
+    /// How often the brake has held: from `STICK_SLIP_FROM_HOLD` on, the run
+    /// is in stick-slip cycles and steps to a tighter local target
     /// (`Simulation::MEMORY_PERIODS`), so a snapshot carries the count.
     pub(super) brake_holds: u32,
 }
@@ -344,9 +349,9 @@ impl<S: Stepper<N>> Integration<S> {
     }
 
     /// The local target for `brake_holds` holds (the data's, or the
-    /// stick-slip cycles' from the second on), in `base` as it is.
+    /// stick-slip cycles'), in `base` as it is.
     pub(super) fn local_target_for(&self, brake_holds: u32, base: Tolerance<N>) -> Tolerance<N> {
-        let stick_slip = brake_holds >= 2;
+        let stick_slip = brake_holds >= STICK_SLIP_FROM_HOLD;
         Tolerance { rel: Simulation::local_tolerance(&self.params, self.rel_tol, self.run_length, stick_slip), ..base }
     }
 
@@ -354,7 +359,7 @@ impl<S: Stepper<N>> Integration<S> {
         let transition = self.pt.handle(s, &mut self.y);
         if let Transition::BrakeHeld { .. } = transition {
             self.brake_holds = self.brake_holds.saturating_add(1);
-            if self.brake_holds == 2 {
+            if self.brake_holds == STICK_SLIP_FROM_HOLD {
                 // The stick-slip cycles begin: the weights follow the new target.
                 let tol = self.reached.tolerance(&self.scale, self.local_target_for(self.brake_holds, self.tol));
                 self.tol = tol;

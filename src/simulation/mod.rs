@@ -50,12 +50,13 @@ impl Simulation {
     /// no more periods than it lasts (periods of the coupled oscillation,
     /// the fastest, so that the count errs on the long side).
     ///
-    /// A brake that holds again after it slipped is in stick-slip cycles,
+    /// A brake that keeps holding and slipping is in stick-slip cycles,
     /// and they remember the errors of their timing for ever, whatever the
     /// damping: a cycle's phase is neutral, like an undamped oscillation's.
-    /// From the second hold on, the target is sized as for an undamped drive
-    /// line (tests/physics/tolerance.rs, seed 61: 25 holds in 8 s, whose
-    /// timing drifted by 9.8e-6 s at 1e-5 under the damping's memory).
+    /// From its third hold on (`engine::STICK_SLIP_FROM_HOLD`), the target is
+    /// sized as for an undamped drive line (tests/physics/tolerance.rs, seed
+    /// 61: 25 holds in 8 s, whose timing drifted by 9.8e-6 s at 1e-5 under
+    /// the damping's memory).
     pub const MEMORY_PERIODS: f64 = 4.0;
     /// The tightest local target, that of the tightest tolerance: 1e-14 and
     /// 1e-15, asked of drive lines that remember hundreds of periods,

@@ -48,7 +48,7 @@
 //!   slipped 25 times in 8 s, and the cycles' timing drifted by 9.8e-6 s,
 //!   which the steep swing the run ends in turned into 10.8 tol in w1. A
 //!   cycle's phase is neutral, so its errors are never forgotten: from the
-//!   second hold on the local target is that of an undamped drive line
+//!   third hold on the local target is that of an undamped drive line
 //!   (`Simulation::MEMORY_PERIODS`; the set has its own tests below).
 //!
 //! The test prints, for the worst set at each tolerance and for every miss,
@@ -383,7 +383,7 @@ fn stick_slip_set() -> (Parameters, Inputs) {
     (p, Inputs { drive_torque: 17.496255625278486, ..Inputs::default() })
 }
 
-/// From the second hold on, a run in stick-slip cycles steps to a tighter
+/// From the third hold on, a run in stick-slip cycles steps to a tighter
 /// local target (`Simulation::MEMORY_PERIODS`); a snapshot taken there
 /// carries the count of holds, so the restored run steps to the same
 /// target and continues bit for bit (it would not with the count dropped:
@@ -394,7 +394,7 @@ fn a_run_in_stick_slip_cycles_keeps_its_target_across_a_snapshot() {
     let mut a = Simulation::new(p, 0.0, Some(1e-5), inputs).unwrap();
     let loose = a.local_target();
     let holds = events_to(&mut a, 2.0).iter().filter(|e| matches!(e, Event::BrakeHeld { .. })).count();
-    assert!(holds >= 2, "{holds} holds by 2 s");
+    assert!(holds >= 3, "{holds} holds by 2 s");
     assert!((a.local_target() - 1e-5 * 0.1 * 1e-2).abs() <= 1e-18, "target {:e} after {holds} holds (was {loose:e})", a.local_target());
     let mut bytes = Vec::new();
     a.serialize(&mut bytes);
@@ -403,12 +403,17 @@ fn a_run_in_stick_slip_cycles_keeps_its_target_across_a_snapshot() {
     let (ea, eb) = (events_to(&mut a, 5.0), events_to(&mut b, 5.0));
     assert_eq!(ea, eb);
     assert_eq!((a.outputs(), a.stats()), (b.outputs(), b.stats()));
-    // One hold alone (the default braking run stops and stays) keeps the data's target.
+    // One hold (the default braking run stops and stays), or two (the steep
+    // brake's hold lost once to the overshoot, then kept) keep the data's target.
     let braking = Parameters { load_case: LoadCase::BrakingAtFullSpeed, ..Parameters::default() };
-    let mut s = Simulation::new(braking, 0.0, Some(1e-5), Inputs::default()).unwrap();
-    let before = s.local_target();
-    let holds = events_to(&mut s, 10.0).iter().filter(|e| matches!(e, Event::BrakeHeld { .. })).count();
-    assert_eq!((holds, s.local_target()), (1, before));
+    let mut steep = Parameters { j1: 0.0126, ..braking };
+    steep.brake.c1 = 600.0;
+    for (p, expected) in [(braking, 1), (steep, 2)] {
+        let mut s = Simulation::new(p, 0.0, Some(1e-5), Inputs::default()).unwrap();
+        let before = s.local_target();
+        let holds = events_to(&mut s, 10.0).iter().filter(|e| matches!(e, Event::BrakeHeld { .. })).count();
+        assert_eq!((holds, s.local_target()), (expected, before));
+    }
 }
 
 /// Seed 61's case 56: the brake holds and slips 25 times in 8 s. Under the
