@@ -54,9 +54,12 @@ impl Simulation {
     /// and they remember the errors of their timing for ever, whatever the
     /// damping: a cycle's phase is neutral, like an undamped oscillation's.
     /// From its third hold on (`engine::STICK_SLIP_FROM_HOLD`), the target is
-    /// sized as for an undamped drive line (tests/physics/tolerance.rs, seed
-    /// 61: 25 holds in 8 s, whose timing drifted by 9.8e-6 s at 1e-5 under
-    /// the damping's memory).
+    /// the floor of 1/100, whatever the run's declared length: a cycle takes
+    /// many steps (a hundred in seed 61's, its events restarting each), so
+    /// its timing error is not one period's, and counted in the run's
+    /// periods it stayed at 7 tol (tests/physics/tolerance.rs, seed 61: 25
+    /// holds in 8 s, whose timing drifted by 9.8e-6 s at 1e-5 under the
+    /// damping's memory).
     pub const MEMORY_PERIODS: f64 = 4.0;
     /// The tightest local target, that of the tightest tolerance: 1e-14 and
     /// 1e-15, asked of drive lines that remember hundreds of periods,
@@ -68,7 +71,7 @@ impl Simulation {
     /// run is in stick-slip cycles (see `MEMORY_PERIODS`).
     pub fn local_tolerance(params: &Parameters, rel: f64, run_length: Option<f64>, stick_slip: bool) -> f64 {
         let run_periods = run_length.map_or(f64::INFINITY, |len| len * params.natural_frequency() / std::f64::consts::TAU);
-        let remembered = if stick_slip { run_periods } else { params.memory_periods().min(run_periods) };
+        let remembered = if stick_slip { f64::INFINITY } else { params.memory_periods().min(run_periods) };
         let memory = (Self::MEMORY_PERIODS / remembered).clamp(1e-2, 1.0);
         (rel * Self::LOCAL_TOLERANCE_FACTOR * memory).max(Self::LOCAL_TOLERANCE_FLOOR)
     }

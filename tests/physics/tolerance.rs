@@ -419,12 +419,19 @@ fn a_run_in_stick_slip_cycles_keeps_its_target_across_a_snapshot() {
 /// Seed 61's case 56: the brake holds and slips 25 times in 8 s. Under the
 /// damping's memory (12.5 periods) the cycles' timing drifted by 9.8e-6 s
 /// at 1e-5, which the steep swing the run ends in (about 2400 rad/s^2)
-/// turned into 10.8 tol in w1; the cycles now count as a memory without end.
+/// turned into 10.8 tol in w1; the cycles now count as a memory without end,
+/// also when the stop time is declared (as FMPy does), where the run's
+/// periods would have left 7 tol at 1e-5.
 #[test]
 fn the_stick_slip_cycles_of_seed_61_are_within_ten_tol() {
     let (p, inputs) = stick_slip_set();
     let reference = run(p, inputs, 1e-12);
     assert_within_ten_tol("seed 61's stick-slip set", p, inputs, &reference, &[1e-5, 1e-6, 1e-7, 1e-8, 1e-9]);
+    for tol in [1e-5, 1e-7, 1e-9] {
+        let e = error_in_tol(&run_declared(p, inputs, tol, Some(T_END)), &reference, tol);
+        eprintln!("seed 61's stick-slip set, stop time declared, at tol {tol:e}: {e:.2} tol");
+        assert!(e <= 10.0, "stop time declared, tol {tol:e}: {e:.1} tol");
+    }
 }
 
 /// The events of a run up to `t`.
