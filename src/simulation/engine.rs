@@ -482,6 +482,12 @@ impl<S: Stepper<N>> Integration<S> {
         let mut n = 0;
         let shared = SharedRange { dense, last: Cell::new(None) };
         for s in switches.iter() {
+            // Proved positive over the whole step, the step's start included
+            // (the interpolant starts on the exact restart point, and the
+            // enclosure is padded for rounding): neither due nor sampled.
+            if pt.switch_stays_positive(s, |c| shared.range_of(c)) {
+                continue;
+            }
             // At the start of a step the state is the exact restart point.
             let g = pt.switch_value(s, y);
             if !(g >= 0.0) {
@@ -489,10 +495,8 @@ impl<S: Stepper<N>> Integration<S> {
                 // than the settle limit): handle it here and now.
                 return (t0, Some(s));
             }
-            if !pt.switch_stays_positive(s, |c| shared.range_of(c)) {
-                (active[n], ga[n]) = (s, g);
-                n += 1;
-            }
+            (active[n], ga[n]) = (s, g);
+            n += 1;
         }
         if n == 0 {
             return (t1, None);
