@@ -48,7 +48,8 @@
 //!   slipped 25 times in 8 s, and the cycles' timing drifted by 9.8e-6 s,
 //!   which the steep swing the run ends in turned into 10.8 tol in w1. A
 //!   cycle's phase is neutral, so its errors are never forgotten: from the
-//!   third hold on the local target is that of an undamped drive line
+//!   third hold on the local target takes the memory factor's floor, a
+//!   hundredth, whatever the run's declared length
 //!   (`Simulation::MEMORY_PERIODS`; the set has its own tests below).
 //!
 //! The test prints, for the worst set at each tolerance and for every miss,
