@@ -360,10 +360,10 @@ impl<S: Stepper<N>> Integration<S> {
         if let Transition::BrakeHeld { .. } = transition {
             self.brake_holds = self.brake_holds.saturating_add(1);
             if self.brake_holds == STICK_SLIP_FROM_HOLD {
-                // The stick-slip cycles begin: the weights follow the new target.
-                let tol = self.reached.tolerance(&self.scale, self.local_target_for(self.brake_holds, self.tol));
-                self.tol = tol;
-                self.stepper.set_tolerance(tol);
+                // The stick-slip cycles begin: the new target, and the
+                // weights rebuilt on it as after any growth.
+                self.tol = self.local_target_for(self.brake_holds, self.tol);
+                self.rescale();
             }
         }
         if let Transition::Landing { lost_energy } = transition {
@@ -451,7 +451,8 @@ impl<S: Stepper<N>> Integration<S> {
         Ok(())
     }
 
-    /// The stepper's absolute weights from the magnitudes reached so far.
+    /// The stepper's absolute weights from the magnitudes reached so far
+    /// (and `self.tol`'s target), handed to the stepper if they changed.
     #[cold]
     #[inline(never)]
     fn rescale(&mut self) {
