@@ -2,6 +2,7 @@
 //! event location (the switching functions of the current modes), mode
 //! changes, and the exact peak of the spring torque between output points.
 
+use super::cycles::Cycles;
 use super::error_scale::{state_scale, Reached};
 use super::queue::EventQueue;
 use super::{Event, Inputs, Outputs, SimError, Simulation};
@@ -55,11 +56,6 @@ pub(super) const SETTLE_LIMIT: usize = 16;
 const EVENT_SAMPLES: usize = 8;
 /// Events in a row without the time moving before a run is declared stuck.
 pub(super) const STALL_LIMIT: u32 = 64;
-/// The brake's hold from which a run counts as in stick-slip cycles, whose
-/// timing errors are never forgotten (`Simulation::MEMORY_PERIODS`). Not
-/// the second: a hold lost once to the held oscillation's overshoot and
-/// then kept (the steep brake of issue 12) is a transient, not a cycle.
-pub(super) const STICK_SLIP_FROM_HOLD: u32 = 3;
 /// Most located extrema of the twist kept per step.
 pub(super) const MAX_CANDIDATES: usize = 8;
 
@@ -192,10 +188,10 @@ pub(super) struct Integration<S: Stepper<N>> {
     pub(super) impact_energy: f64,
     /// Events located outside `advance` (input changes), reported by the next one.
     pub(super) queued: EventQueue,
-    /// How often the brake has held: from `STICK_SLIP_FROM_HOLD` on, the run
-    /// is in stick-slip cycles and steps to a tighter local target
-    /// (`Simulation::MEMORY_PERIODS`), so a snapshot carries the count.
-    pub(super) brake_holds: u32,
+    /// What the run has seen of self-sustained cycles (the brake's holds, the
+    /// twist's swings): in them it steps to a tighter local target
+    /// (`Simulation::MEMORY_PERIODS`), so a snapshot carries them.
+    pub(super) cycles: Cycles,
 }
 
 /// The explicit pair is chosen by the tolerance: DOP853 where it needs
@@ -273,7 +269,7 @@ impl<S: Stepper<N>> Integration<S> {
             peak_time: start_time,
             impact_energy: 0.0,
             queued: EventQueue::default(),
-            brake_holds: 0,
+            cycles: Cycles::new(&params, y[DTHETA]),
         };
         run.peak = (run.pt.shaft.k * y[THETA]).abs();
         if params.load_case == crate::LoadCase::BrakingAtFullSpeed || inputs.emergency_stop {
@@ -348,22 +344,26 @@ impl<S: Stepper<N>> Integration<S> {
         }
     }
 
-    /// The local target for `brake_holds` holds (the data's, or the
-    /// stick-slip cycles'), in `base` as it is.
-    pub(super) fn local_target_for(&self, brake_holds: u32, base: Tolerance<N>) -> Tolerance<N> {
-        let stick_slip = brake_holds >= STICK_SLIP_FROM_HOLD;
-        Tolerance { rel: Simulation::local_tolerance(&self.params, self.rel_tol, self.run_length, stick_slip), ..base }
+    /// The local target for a run that has seen `cycles` (the data's, or
+    /// the sustained cycles'), in `base` as it is.
+    pub(super) fn local_target_for(&self, cycles: &Cycles, base: Tolerance<N>) -> Tolerance<N> {
+        Tolerance { rel: Simulation::local_tolerance(&self.params, self.rel_tol, self.run_length, cycles.sustained()), ..base }
+    }
+
+    /// The cycles begin: the new target, and the weights rebuilt on it as
+    /// after any growth.
+    #[cold]
+    #[inline(never)]
+    fn enter_cycles(&mut self) {
+        self.tol = self.local_target_for(&self.cycles, self.tol);
+        self.rescale();
     }
 
     fn apply(&mut self, s: Switch) {
         let transition = self.pt.handle(s, &mut self.y);
         if let Transition::BrakeHeld { .. } = transition {
-            self.brake_holds = self.brake_holds.saturating_add(1);
-            if self.brake_holds == STICK_SLIP_FROM_HOLD {
-                // The stick-slip cycles begin: the new target, and the
-                // weights rebuilt on it as after any growth.
-                self.tol = self.local_target_for(self.brake_holds, self.tol);
-                self.rescale();
+            if self.cycles.brake_held() {
+                self.enter_cycles();
             }
         }
         if let Transition::Landing { lost_energy } = transition {
@@ -447,6 +447,9 @@ impl<S: Stepper<N>> Integration<S> {
         let reached = if seg.pending.is_some() { mechanical_state(&seg.dense, seg.end) } else { self.stepper.y() };
         if self.reached.include(&reached) {
             self.rescale();
+        }
+        if self.cycles.step_reached(&self.seg.dense, self.seg.end, &reached, self.reached.twist) {
+            self.enter_cycles();
         }
         Ok(())
     }

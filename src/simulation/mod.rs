@@ -9,6 +9,7 @@
 //! - `snapshot`: the byte format of a run;
 //! - [`exchange`]: the same model for an importer's own solver (Model Exchange).
 
+mod cycles;
 mod engine;
 mod error_scale;
 pub mod exchange;
@@ -50,16 +51,20 @@ impl Simulation {
     /// no more periods than it lasts (periods of the coupled oscillation,
     /// the fastest, so that the count errs on the long side).
     ///
-    /// A brake that keeps holding and slipping is in stick-slip cycles,
-    /// and they remember the errors of their timing for ever, whatever the
-    /// damping: a cycle's phase is neutral, like an undamped oscillation's.
-    /// From its third hold on (`engine::STICK_SLIP_FROM_HOLD`), the target is
-    /// the floor of 1/100, whatever the run's declared length: a cycle takes
-    /// many steps (a hundred in seed 61's, its events restarting each), so
-    /// its timing error is not one period's, and counted in the run's
-    /// periods it stayed at 7 tol (tests/physics/tolerance.rs, seed 61: 25
-    /// holds in 8 s, whose timing drifted by 9.8e-6 s at 1e-5 under the
-    /// damping's memory).
+    /// A run in self-sustained cycles remembers the errors of their timing
+    /// for ever, whatever the damping: a cycle's phase is neutral, like an
+    /// undamped oscillation's. Two kinds are recognised as the run goes
+    /// (`cycles`): a brake that keeps holding and slipping (from its third
+    /// hold), and a shaft that keeps swinging on its own (from the sixth
+    /// swing of the twist in a row that keeps its size: a squirrel-cage
+    /// motor stalled where its torque rises with its speed). From then on
+    /// the target is the floor of 1/100, whatever the run's declared
+    /// length: a stick-slip cycle takes many steps (a hundred in seed 61's,
+    /// its events restarting each), so its timing error is not one
+    /// period's, and counted in the run's periods it stayed at 7 tol
+    /// (tests/physics/tolerance.rs, seed 61: 25 holds in 8 s, whose timing
+    /// drifted by 9.8e-6 s at 1e-5 under the damping's memory); seed 39's
+    /// self-excited shaft drifted to 27 tol at 1e-6.
     pub const MEMORY_PERIODS: f64 = 4.0;
     /// The tightest local target, that of the tightest tolerance: 1e-14 and
     /// 1e-15, asked of drive lines that remember hundreds of periods,
@@ -68,10 +73,10 @@ impl Simulation {
 
     /// The stepper's local error target at the requested (clamped) `rel`,
     /// for a run of `run_length` seconds if that is known, and whether the
-    /// run is in stick-slip cycles (see `MEMORY_PERIODS`).
-    pub fn local_tolerance(params: &Parameters, rel: f64, run_length: Option<f64>, stick_slip: bool) -> f64 {
+    /// run is in self-sustained cycles (see `MEMORY_PERIODS`).
+    pub fn local_tolerance(params: &Parameters, rel: f64, run_length: Option<f64>, in_cycles: bool) -> f64 {
         let run_periods = run_length.map_or(f64::INFINITY, |len| len * params.natural_frequency() / std::f64::consts::TAU);
-        let remembered = if stick_slip { f64::INFINITY } else { params.memory_periods().min(run_periods) };
+        let remembered = if in_cycles { f64::INFINITY } else { params.memory_periods().min(run_periods) };
         let memory = (Self::MEMORY_PERIODS / remembered).clamp(1e-2, 1.0);
         (rel * Self::LOCAL_TOLERANCE_FACTOR * memory).max(Self::LOCAL_TOLERANCE_FLOOR)
     }

@@ -3,6 +3,7 @@
 //! Reading checks every field and the consistency of modes and state, so a
 //! corrupt or foreign snapshot is refused, never integrated.
 
+use super::cycles::CYCLE_FROM_SWINGS;
 use super::engine::{Integration, Segment, MAX_CANDIDATES};
 use super::queue::EventQueue;
 use super::{Event, Inputs, Simulation};
@@ -17,7 +18,8 @@ const TAG: &[u8; 4] = b"MBPT";
 /// 3: the length of run it was set up for (it sizes the local error target).
 /// 4: the magnitudes the run has reached (they set the error weights).
 /// 5: how often the brake has held (stick-slip cycles tighten the target).
-pub(super) const VERSION: u32 = 5;
+/// 6: the twist's swings (a self-excited cycle tightens it too).
+pub(super) const VERSION: u32 = 6;
 const HEADER: usize = 4 + 4 + 8;
 
 const SWITCHES: [Switch; 9] = [
@@ -105,6 +107,13 @@ impl WordReader<'_> {
             Err(StateError::Corrupt { what })
         }
     }
+    /// A finite value >= 0.
+    fn magnitude(&mut self, what: &'static str) -> Result<f64, StateError> {
+        match self.finite(what)? {
+            m if m >= 0.0 => Ok(m),
+            _ => Err(StateError::Corrupt { what }),
+        }
+    }
     fn count(&mut self, max: f64, what: &'static str) -> Result<u64, StateError> {
         let x = self.f()?;
         if x >= 0.0 && x <= max && x.fract() == 0.0 { Ok(x as u64) } else { Err(StateError::Corrupt { what }) }
@@ -165,7 +174,9 @@ where
     w.f(s.reached.twist);
     w.f(s.reached.deck_angle);
     w.f(s.reached.speed);
-    w.f(f64::from(s.brake_holds));
+    for v in s.cycles.recorded() {
+        w.f(v);
+    }
     w.f(s.t);
     w.v(&s.y);
     w.b(s.inputs.emergency_stop);
@@ -306,12 +317,15 @@ where
     if r.f()? != f64::from(E::ORDER) {
         return Err(StateError::Corrupt { what: "Runge-Kutta pair does not match the tolerance" });
     }
-    let mut magnitude = |what| match r.finite(what)? {
-        m if m >= 0.0 => Ok(m),
-        _ => Err(StateError::Corrupt { what }),
-    };
-    let reached = run.reached.with(magnitude("reached twist")?, magnitude("reached deck angle")?, magnitude("reached speed")?);
-    let brake_holds = r.count(f64::from(u32::MAX), "brake holds")? as u32;
+    let reached = run.reached.with(r.magnitude("reached twist")?, r.magnitude("reached deck angle")?, r.magnitude("reached speed")?);
+    let cycles = run.cycles.with([
+        r.count(f64::from(u32::MAX), "brake holds")? as f64,
+        r.count(f64::from(u32::MAX), "twist extrema")? as f64,
+        r.finite("last twist extremum")?,
+        r.magnitude("last twist swing")?,
+        r.count(f64::from(CYCLE_FROM_SWINGS), "lasting swings")? as f64,
+        r.finite("twist rate")?,
+    ]);
     let t = r.finite("time")?;
     let y = r.v("state")?;
     let inputs = Inputs {
@@ -344,7 +358,7 @@ where
     }
     // The weights the run stepped with: they follow the magnitudes reached,
     // and the target the holds so far set.
-    let tol = reached.tolerance(&run.scale, run.local_target_for(brake_holds, run.tol));
+    let tol = reached.tolerance(&run.scale, run.local_target_for(&cycles, run.tol));
     let mut stepper = run.stepper;
     stepper.set_tolerance(tol);
     stepper.restore(&mut r).map_err(corrupt)?;
@@ -396,7 +410,7 @@ where
     run.peak_time = peak_time;
     run.impact_energy = impact_energy;
     run.reached = reached;
-    run.brake_holds = brake_holds;
+    run.cycles = cycles;
     run.tol = tol;
     run.stepper = stepper;
     run.seg_live = seg.is_some();

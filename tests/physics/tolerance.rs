@@ -435,6 +435,91 @@ fn the_stick_slip_cycles_of_seed_61_are_within_ten_tol() {
     }
 }
 
+/// Seed 39's case 2: a squirrel-cage motor closing the deck onto its
+/// supports stalls against the shaft, where its torque rises with its speed
+/// (below breakdown) more steeply than the shaft's damping takes out, so J1
+/// swings on its own between -2.3 and +4.9 rad/s: a limit cycle with no
+/// event at all. The data's damping forgets an error in 0.86 periods; the
+/// cycle's phase forgets none.
+fn self_excited_set() -> (Parameters, Inputs) {
+    let mut p = Parameters {
+        load_case: LoadCase::OpeningFromClosed,
+        direction: Direction::Closing,
+        drive: DriveLaw::SquirrelCage,
+        j1: 0.019484245225576954,
+        j2: 0.11263973297568335,
+        k: 24.768277560760236,
+        c: 0.6150521978402108,
+        m1: -18.166322340616777,
+        m2: 13.887610158928847,
+        wn: 2.5229145212349198,
+        w0: 0.0,
+        preloaded: false,
+        ..Parameters::default()
+    };
+    p.motor = movable_bridge_powertrain::model::params::MotorData { mst: 1.4972237257015253, mbd: 6.5281556882353975, sb: 0.34175834641389075, sn: 0.03, b0: 13.158214890092614, b1: -5.976525782333128 };
+    p.brake.mmax = 2.062867139378602;
+    p.brake.mhold = 3.039518632313129;
+    p.brake.c1 = 1.7529160385149443;
+    p.brake.c2 = 3.4801194009976575;
+    (p, Inputs { drive_torque: 9.890327876375814, ..Inputs::default() })
+}
+
+/// Under the damping's memory the cycle's phase drifted: 4.4 / 20 / 18 tol
+/// at 1e-9 / 1e-10 / 1e-11, and 18 at 1e-9 after a change of rounding
+/// alone. From its sixth swing in a row that keeps its size
+/// (`cycles::CYCLE_FROM_SWINGS`) the run steps to the floor's target.
+/// 1e-10 is asserted too, since the old target missed there: the errors fall
+/// in proportion to the tolerance towards the reference (1.1e-9 at 1e-10,
+/// 9.9e-11 at 1e-11 in w1), so the reference is not what is measured.
+#[test]
+fn the_self_excited_cycle_of_seed_39_is_within_ten_tol() {
+    let (p, inputs) = self_excited_set();
+    let reference = run(p, inputs, 1e-12);
+    assert!(reference.values.3 > 4.5 && reference.values.1.abs() < reference.values.3, "test premise: J1 swings ({:?})", reference.values);
+    assert_within_ten_tol("seed 39's self-excited cycle", p, inputs, &reference, &[1e-5, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10]);
+}
+
+/// The cycle is recognised within its first periods, and a snapshot taken
+/// while its swings are being counted carries the count: the restored run
+/// recognises the cycle at the same swing and continues bit for bit (with
+/// the count dropped it recognises it later, on other steps: tried, the
+/// comparison fails). A drive line whose swings die out, every default load
+/// case, drive and brake law in both directions, keeps the data's target.
+#[test]
+fn a_self_excited_cycle_tightens_the_target_and_a_snapshot_keeps_the_count() {
+    let (p, inputs) = self_excited_set();
+    let mut a = Simulation::new(p, 0.0, Some(1e-7), inputs).unwrap();
+    let loose = a.local_target();
+    assert!((loose - 1e-7 * 0.1).abs() <= 1e-20, "the data's target: {loose:e}");
+    // The second swing ends at 0.48 s: counted, not yet recognised.
+    a.advance(0.5, &mut |_| {}).unwrap();
+    assert_eq!(a.local_target(), loose);
+    let mut bytes = Vec::new();
+    a.serialize(&mut bytes);
+    let mut b = Simulation::deserialize(&bytes, &p).expect("own state");
+    for s in [&mut a, &mut b] {
+        s.advance(1.5, &mut |_| {}).unwrap();
+        assert!((s.local_target() - 1e-7 * 0.1 * 1e-2).abs() <= 1e-22, "target {:e} at 1.5 s", s.local_target());
+        s.advance(4.0, &mut |_| {}).unwrap();
+    }
+    assert_eq!((a.outputs(), a.stats()), (b.outputs(), b.stats()));
+    for load_case in [LoadCase::OpeningFromClosed, LoadCase::AcceleratingAtSpeed, LoadCase::BrakingAtFullSpeed] {
+        for drive in [DriveLaw::Constant, DriveLaw::SquirrelCage, DriveLaw::SlipRing, DriveLaw::External] {
+            for law in [BrakeLaw::Constant, BrakeLaw::Smoothed] {
+                for direction in [Direction::Opening, Direction::Closing] {
+                    let mut p = Parameters { load_case, drive, direction, ..Parameters::default() };
+                    p.brake.law = law;
+                    let mut s = Simulation::new(p, 0.0, None, Inputs::default()).unwrap();
+                    let before = s.local_target();
+                    s.advance(10.0, &mut |_| {}).unwrap();
+                    assert_eq!(s.local_target(), before, "{load_case:?}, {drive:?}, {law:?} brake, {direction:?}");
+                }
+            }
+        }
+    }
+}
+
 /// The events of a run up to `t`.
 fn events_to(s: &mut Simulation, t: f64) -> Vec<Event> {
     let mut ev = Vec::new();
