@@ -138,9 +138,9 @@ impl Powertrain {
         let dw1 = if held {
             [0.0; 3]
         } else {
-            [(-dmb_theta - k) / self.j1, (dmd - dmb_dtheta - c) / self.j1, (dmd - dmb_w2) / self.j1]
+            [(-dmb_theta - k) * self.inv_j1, (dmd - dmb_dtheta - c) * self.inv_j1, (dmd - dmb_w2) * self.inv_j1]
         };
-        let dw2 = if free { [k / self.j2, c / self.j2, 0.0] } else { [0.0; 3] };
+        let dw2 = if free { [k * self.inv_j2, c * self.inv_j2, 0.0] } else { [0.0; 3] };
         (dmd, (dmb_theta, dmb_dtheta, dmb_w2), dw1, dw2)
     }
 
@@ -175,8 +175,8 @@ impl Powertrain {
             BrakeMode::Forward | BrakeMode::Backward => self.brake.slope_bound(),
         };
         let c = self.shaft.c;
-        let dw1 = if m.brake == BrakeMode::Stuck { 0.0 } else { (dmd + dmb + c) / self.j1 };
-        let dw2 = if m.deck == DeckMode::OnSupports { 0.0 } else { c / self.j2 };
+        let dw1 = if m.brake == BrakeMode::Stuck { 0.0 } else { (dmd + dmb + c) * self.inv_j1 };
+        let dw2 = if m.deck == DeckMode::OnSupports { 0.0 } else { c * self.inv_j2 };
         (dw1 + dw2) * (1.0 + 1e-12)
     }
 
