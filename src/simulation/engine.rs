@@ -5,6 +5,7 @@
 use super::cycles::Cycles;
 use super::error_scale::{state_scale, Reached};
 use super::queue::EventQueue;
+use super::types::CycleKind;
 use super::{Event, Inputs, Outputs, SimError, Simulation};
 use crate::model::params::Parameters;
 use crate::model::powertrain::{Loads, Powertrain, State, Switch, Transition, DTHETA, MECHANICAL, N, PHI2, THETA, W2};
@@ -351,19 +352,21 @@ impl<S: Stepper<N>> Integration<S> {
     }
 
     /// The cycles begin: the new target, and the weights rebuilt on it as
-    /// after any growth.
+    /// after any growth. Logged, at the step's start for a swing (the
+    /// communication time, which the step under way may lie beyond).
     #[cold]
     #[inline(never)]
-    fn enter_cycles(&mut self) {
+    fn enter_cycles(&mut self, kind: CycleKind) {
         self.tol = self.local_target_for(&self.cycles, self.tol);
         self.rescale();
+        self.queue(Event::Cycles { t: self.t, kind });
     }
 
     fn apply(&mut self, s: Switch) {
         let transition = self.pt.handle(s, &mut self.y);
         if let Transition::BrakeHeld { .. } = transition {
             if self.cycles.brake_held() {
-                self.enter_cycles();
+                self.enter_cycles(CycleKind::StickSlip);
             }
         }
         if let Transition::Landing { lost_energy } = transition {
@@ -422,6 +425,8 @@ impl<S: Stepper<N>> Integration<S> {
                 self.flush_queue(on_event);
             }
         }
+        // Cycles recognised by a step that reaches past `t_end` are reported now.
+        self.flush_queue(on_event);
         Ok(())
     }
 
@@ -449,7 +454,7 @@ impl<S: Stepper<N>> Integration<S> {
             self.rescale();
         }
         if self.cycles.step_reached(&self.seg.dense, self.seg.end, &reached, self.reached.twist) {
-            self.enter_cycles();
+            self.enter_cycles(CycleKind::SelfExcited);
         }
         Ok(())
     }

@@ -24,7 +24,7 @@ use engine::{with_run, Engine};
 pub use engine::STEP_BUDGET;
 pub use exchange::Exchange;
 pub use snapshot::StateError;
-pub use types::{Event, Inputs, Locals, Outputs, SimError};
+pub use types::{CycleKind, Event, Inputs, Locals, Outputs, SimError};
 
 /// One run. Plain data: `clone()` is a complete snapshot.
 #[derive(Clone, Debug)]

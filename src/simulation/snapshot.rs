@@ -6,6 +6,7 @@
 use super::cycles::CYCLE_FROM_SWINGS;
 use super::engine::{Integration, Segment, MAX_CANDIDATES};
 use super::queue::EventQueue;
+use super::types::CycleKind;
 use super::{Event, Inputs, Simulation};
 use crate::model::drive::SlipRingBranch;
 use crate::model::params::Parameters;
@@ -233,11 +234,13 @@ fn encode_event(e: &Event) -> (f64, f64, f64) {
         Event::LiftOff { t } => (3.0, t, 0.0),
         Event::Landing { t } => (4.0, t, 0.0),
         Event::DriveBranch { t, what } => (5.0, t, branch_change_code(what)),
+        Event::Cycles { t, kind: CycleKind::StickSlip } => (6.0, t, 0.0),
+        Event::Cycles { t, kind: CycleKind::SelfExcited } => (6.0, t, 1.0),
     }
 }
 
 fn decode_event(r: &mut WordReader) -> Result<Event, StateError> {
-    let kind = r.count(5.0, "queued event")?;
+    let kind = r.count(6.0, "queued event")?;
     let t = r.finite("queued event time")?;
     let value = r.finite("queued event value")?;
     let flag = || if value == 1.0 { Ok(true) } else if value == 0.0 { Ok(false) } else { Err(StateError::Corrupt { what: "queued event" }) };
@@ -247,6 +250,7 @@ fn decode_event(r: &mut WordReader) -> Result<Event, StateError> {
         2 => Event::BrakeSlips { t, forward: flag()? },
         3 => Event::LiftOff { t },
         4 => Event::Landing { t },
+        6 => Event::Cycles { t, kind: if flag()? { CycleKind::SelfExcited } else { CycleKind::StickSlip } },
         _ => {
             let i = value as usize;
             if value.fract() != 0.0 || !(0.0..BRANCH_CHANGES.len() as f64).contains(&value) {
@@ -525,5 +529,31 @@ mod tests {
         for (i, &c) in BRANCH_CHANGES.iter().enumerate() {
             assert_eq!(branch_change_code(c), i as f64);
         }
+    }
+
+    /// Every kind of event reads back as itself; a flag that is not 0 or 1
+    /// is refused.
+    #[test]
+    fn every_event_reads_back_as_itself() {
+        let events = [
+            Event::EmergencyStop { t: 0.5 },
+            Event::BrakeHeld { t: 1.0, holding_torque: -3.0 },
+            Event::BrakeSlips { t: 1.5, forward: true },
+            Event::LiftOff { t: 2.0 },
+            Event::Landing { t: 2.5 },
+            Event::DriveBranch { t: 3.0, what: BranchChange::NextStep },
+            Event::Cycles { t: 3.5, kind: CycleKind::StickSlip },
+            Event::Cycles { t: 4.0, kind: CycleKind::SelfExcited },
+        ];
+        let read = |words: [f64; 3]| {
+            let bytes: Vec<u8> = words.iter().flat_map(|w| w.to_le_bytes()).collect();
+            decode_event(&mut WordReader { words: bytes.chunks_exact(8) })
+        };
+        for e in events {
+            let (kind, t, value) = encode_event(&e);
+            assert_eq!(read([kind, t, value]).unwrap(), e);
+        }
+        assert!(read([6.0, 1.0, 0.5]).is_err(), "half a cycle kind");
+        assert!(read([7.0, 1.0, 0.0]).is_err(), "no event kind 7");
     }
 }

@@ -91,6 +91,19 @@ pub enum Event {
     LiftOff { t: f64 },
     Landing { t: f64 },
     DriveBranch { t: f64, what: BranchChange },
+    /// The run has recognised self-sustained cycles and steps to a tighter
+    /// error target from here (`Simulation::MEMORY_PERIODS`).
+    Cycles { t: f64, kind: CycleKind },
+}
+
+/// The two kinds of self-sustained cycles a run recognises as it goes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum CycleKind {
+    /// The brake keeps holding and slipping (from its third hold).
+    StickSlip,
+    /// The shaft keeps swinging on its own, with no event (from its sixth
+    /// swing in a row that keeps its size).
+    SelfExcited,
 }
 
 impl Event {
@@ -102,16 +115,18 @@ impl Event {
             | Event::BrakeSlips { t, .. }
             | Event::LiftOff { t }
             | Event::Landing { t }
-            | Event::DriveBranch { t, .. } => t,
+            | Event::DriveBranch { t, .. }
+            | Event::Cycles { t, .. } => t,
         }
     }
 
     /// A change of the model's modes that the run finds by itself (all but
-    /// the emergency stop, which an input causes): where an importer that
-    /// allows it gets the step back early (FMI 3.0).
+    /// the emergency stop, which an input causes, and the recognition of
+    /// cycles, which changes no mode): where an importer that allows it gets
+    /// the step back early (FMI 3.0).
     pub fn is_located(&self) -> bool {
         match self {
-            Event::EmergencyStop { .. } => false,
+            Event::EmergencyStop { .. } | Event::Cycles { .. } => false,
             Event::BrakeHeld { .. } | Event::BrakeSlips { .. } | Event::LiftOff { .. } | Event::Landing { .. } | Event::DriveBranch { .. } => true,
         }
     }
@@ -146,6 +161,25 @@ impl fmt::Display for Event {
             Event::LiftOff { t } => write!(f, "deck lifts off its supports at t = {t} s"),
             Event::Landing { t } => write!(f, "deck lands on its supports at t = {t} s"),
             Event::DriveBranch { t, what } => write!(f, "drive law switches at t = {t} s: {}", what.message()),
+            Event::Cycles { t, kind } => {
+                let what = match kind {
+                    CycleKind::StickSlip => "brake in stick-slip cycles from t = ",
+                    CycleKind::SelfExcited => "shaft swings on its own from t = ",
+                };
+                let why = match kind {
+                    CycleKind::StickSlip => "its third hold",
+                    CycleKind::SelfExcited => {
+                        "six swings in a row keep their size: the motor's torque rises with its speed faster \
+                         than the damping takes out"
+                    }
+                };
+                write!(
+                    f,
+                    "{what}{t} s ({why}): the cycles' timing errors add up, so the run steps to a hundredth of \
+                     its error target from here; where the swings grow, their timing follows the data and the \
+                     tolerance only loosely"
+                )
+            }
         }
     }
 }

@@ -8,9 +8,14 @@
 //!
 //! Its own seed (`TOLERANCE_SEED=<n>`, `TOLERANCE_CASES=<n>` explore others).
 //!
-//! Met on the default seed and on all 50 others tried (odd seeds 1-99;
-//! worst tol-multiples in README.md, "Stiff modes and events (issue
-//! 12)"). Each miss traced had
+//! Met on the default seed and on all 50 others of odd seeds 1-99 (worst
+//! tol-multiples in README.md, "Stiff modes and events (issue 12)"). Of
+//! odd seeds 101-199, 113 and 139 miss, in the final speeds only: both
+//! are squirrel-cage runs on the rising part of the motor's curve whose
+//! results move by 1e3 to 1e5 times any error made early (a swing that
+//! grows out of the run's own rounding; a drive line whose final speeds
+//! move by 5000 times a relative change of J1), which no local error
+//! target short of 1/1000 of the tolerance reaches. Each miss traced before had
 //! its cause in the stepper or its error weights, found with per-step
 //! diagnostics (true local and dense error of every step against a fine
 //! sub-stepping, the Jacobian's eigenvalues), and fixed there; the ranges
@@ -51,6 +56,13 @@
 //!   third hold on the local target takes the memory factor's floor, a
 //!   hundredth, whatever the run's declared length
 //!   (`Simulation::MEMORY_PERIODS`; the set has its own tests below).
+//! - A self-excited swing sized by the damping's memory (seed 39, 27 tol
+//!   at 1e-6 with the recognition disabled): a squirrel-cage motor stalled
+//!   against the closed deck, where its torque rises with its speed more
+//!   than the damping takes out, swings on its own, a limit cycle with no
+//!   event. From the sixth swing of the twist in a row that keeps its size
+//!   the run takes the floor's target too (`simulation::cycles`; the set
+//!   has its own tests below).
 //!
 //! The test prints, for the worst set at each tolerance and for every miss,
 //! its laws, pair, steps, points on RODAS4, periods, damping ratio and
@@ -60,7 +72,7 @@
 //! has that set).
 
 use movable_bridge_powertrain::model::params::{BrakeLaw, Direction, DriveLaw, LoadCase, Parameters};
-use movable_bridge_powertrain::{Event, Inputs, Simulation};
+use movable_bridge_powertrain::{CycleKind, Event, Inputs, Simulation};
 
 /// xorshift64*: a small generator with a fixed seed, so a failure reproduces.
 struct Rng(u64);
@@ -394,9 +406,13 @@ fn a_run_in_stick_slip_cycles_keeps_its_target_across_a_snapshot() {
     let (p, inputs) = stick_slip_set();
     let mut a = Simulation::new(p, 0.0, Some(1e-5), inputs).unwrap();
     let loose = a.local_target();
-    let holds = events_to(&mut a, 2.0).iter().filter(|e| matches!(e, Event::BrakeHeld { .. })).count();
-    assert!(holds >= 3, "{holds} holds by 2 s");
-    assert!((a.local_target() - 1e-5 * 0.1 * 1e-2).abs() <= 1e-18, "target {:e} after {holds} holds (was {loose:e})", a.local_target());
+    let events = events_to(&mut a, 2.0);
+    let holds: Vec<f64> = events.iter().filter_map(|e| if let Event::BrakeHeld { t, .. } = e { Some(*t) } else { None }).collect();
+    assert!(holds.len() >= 3, "{} holds by 2 s", holds.len());
+    // Recognised, and logged, at the third hold.
+    let recognised: Vec<&Event> = events.iter().filter(|e| matches!(e, Event::Cycles { .. })).collect();
+    assert_eq!(recognised, [&Event::Cycles { t: holds[2], kind: CycleKind::StickSlip }]);
+    assert!((a.local_target() - 1e-5 * 0.1 * 1e-2).abs() <= 1e-18, "target {:e} after {} holds (was {loose:e})", a.local_target(), holds.len());
     let mut bytes = Vec::new();
     a.serialize(&mut bytes);
     let mut b = Simulation::deserialize(&bytes, &p).expect("own state");
@@ -493,15 +509,17 @@ fn a_self_excited_cycle_tightens_the_target_and_a_snapshot_keeps_the_count() {
     let loose = a.local_target();
     assert!((loose - 1e-7 * 0.1).abs() <= 1e-20, "the data's target: {loose:e}");
     // The second swing ends at 0.48 s: counted, not yet recognised.
-    a.advance(0.5, &mut |_| {}).unwrap();
+    assert_eq!(events_to(&mut a, 0.5), []);
     assert_eq!(a.local_target(), loose);
     let mut bytes = Vec::new();
     a.serialize(&mut bytes);
     let mut b = Simulation::deserialize(&bytes, &p).expect("own state");
     for s in [&mut a, &mut b] {
-        s.advance(1.5, &mut |_| {}).unwrap();
+        // Recognised at the sixth swing that keeps its size (near 1 s), once, and logged.
+        let events = events_to(s, 1.5);
+        assert!(matches!(events[..], [Event::Cycles { t, kind: CycleKind::SelfExcited }] if (0.9..1.2).contains(&t)), "{events:?}");
         assert!((s.local_target() - 1e-7 * 0.1 * 1e-2).abs() <= 1e-22, "target {:e} at 1.5 s", s.local_target());
-        s.advance(4.0, &mut |_| {}).unwrap();
+        assert_eq!(events_to(s, 4.0), []);
     }
     assert_eq!((a.outputs(), a.stats()), (b.outputs(), b.stats()));
     for load_case in [LoadCase::OpeningFromClosed, LoadCase::AcceleratingAtSpeed, LoadCase::BrakingAtFullSpeed] {
