@@ -7,6 +7,7 @@ Run after `cargo build -p packaging --release` (scripts/build_fmu.sh)."""
 
 import math
 import os
+import re
 import shutil
 import subprocess
 import zipfile
@@ -283,6 +284,38 @@ def test_events_are_logged_only_with_debug_logging(fmu):
     s = Slave(fmu)
     expect_status(ERROR, lambda: s.setDebugLogging(True, ["logNoSuchThing"]))
     s.setDebugLogging(True, ["logEvents"])
+    s.close()
+
+
+# A squirrel-cage motor stalled against the closed deck, where its torque
+# rises with its speed more than the damping takes out, swings on its own
+# (tests/physics/tolerance.rs, seed 39's case 2).
+SELF_EXCITED = {"J1": 0.019484245225576954, "J2": 0.11263973297568335, "k": 24.768277560760236,
+                "c": 0.6150521978402108, "M1": -18.166322340616777, "M2": 13.887610158928847,
+                "wn": 2.5229145212349198, "motor.Mst": 1.4972237257015253, "motor.Mbd": 6.5281556882353975,
+                "motor.sb": 0.34175834641389075, "motor.b0": 13.158214890092614,
+                "motor.b1": -5.976525782333128}
+
+
+def test_a_self_excited_swing_is_logged_once_where_it_is_recognised(fmu):
+    """The run tells the engineer why it steps to a tighter target from
+    some point on: one logEvents line, at the sixth swing that kept its
+    size (near 1 s), through the importer's logger."""
+    s = Slave(fmu, logging_on=True)
+    s.fmu.setInteger([s.vr["direction"], s.vr["drive"]], [2, 2])
+    s.fmu.setBoolean([s.vr["preloaded"]], [False])
+    s.set_real(**SELF_EXCITED)
+    s.initialize()
+    for i in range(40):
+        s.doStep(0.05 * i, 0.05)
+    lines = [m for st, c, m in s.messages if c == "logEvents"]
+    swings = [m for m in lines if "shaft swings on its own" in m]
+    assert len(swings) == 1, lines
+    t = float(re.search(r"from t = (\S+) s", swings[0]).group(1))
+    assert 0.9 < t < 1.2 and "hundredth of its error target" in swings[0], swings
+    assert not any("deck" in m or "brake" in m for m in lines), "the swing is no mode change"
+    w1, = s.real("w1")
+    assert -2.5 < w1 < 5.0, w1
     s.close()
 
 
