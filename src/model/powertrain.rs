@@ -145,8 +145,16 @@ pub enum Switch {
     BrakeStops,
     /// Smoothed brake: the pulse B(v) falls to zero (clipping starts).
     PulseEnds,
-    /// Smoothed brake: the pulse B(v) rises above zero (clipping ends).
+    /// Smoothed brake: the pulse B(v) rises above zero (clipping ends): the
+    /// sliding speed enters the pulse's window `(va, vb)`. Negative inside
+    /// it, so a speed that passes right through the window between two
+    /// samples would leave it unseen: the event locator watches one of the
+    /// two edges below instead, the one the speed must cross first.
     PulseStarts,
+    /// Clipped below the window: the sliding speed rises to its lower edge.
+    PulseStartsRising,
+    /// Clipped above the window: the sliding speed falls to its upper edge.
+    PulseStartsFalling,
     /// Held brake: the net torque exceeds the holding capacity, forward.
     HoldExceededForward,
     /// Held brake: the net torque exceeds the holding capacity, backward.
@@ -371,6 +379,29 @@ impl Powertrain {
         d
     }
 
+    /// The edge of the pulse's window that a clipped brake's sliding speed
+    /// must cross first from `y` (continuity): a single level, which the
+    /// samples see crossed, unlike the window as a whole. Inside the window
+    /// already, the window's own switch, which is due.
+    fn pulse_start_from(&self, y: &State) -> Switch {
+        let (va, vb) = self.pulse_window();
+        let v = self.sliding_speed(y);
+        if v < va {
+            Switch::PulseStartsRising
+        } else if v > vb {
+            Switch::PulseStartsFalling
+        } else {
+            Switch::PulseStarts
+        }
+    }
+
+    /// The brake's sliding speed: w1 in the direction it slides.
+    #[inline]
+    fn sliding_speed(&self, y: &State) -> f64 {
+        let w1 = Self::w1(y);
+        if self.modes.brake == BrakeMode::Backward { -w1 } else { w1 }
+    }
+
     /// The switching functions of the current mode.
     pub fn switches(&self) -> SwitchSet {
         self.switch_set(None)
@@ -393,7 +424,11 @@ impl Powertrain {
             BrakeMode::Forward | BrakeMode::Backward => {
                 set.push(Switch::BrakeStops);
                 if self.brake.law == BrakeLaw::Smoothed {
-                    set.push(if m.brake_clipped { Switch::PulseStarts } else { Switch::PulseEnds });
+                    set.push(match step_from {
+                        Some(y) if m.brake_clipped => self.pulse_start_from(y),
+                        None if m.brake_clipped => Switch::PulseStarts,
+                        _ => Switch::PulseEnds,
+                    });
                 }
             }
             // Asked only when held: the proof costs the other modes nothing.
@@ -471,6 +506,8 @@ impl Powertrain {
                 let (va, vb) = self.pulse_window();
                 (va - sliding_speed).max(sliding_speed - vb)
             }
+            Switch::PulseStartsRising => self.pulse_window().0 - sliding_speed,
+            Switch::PulseStartsFalling => sliding_speed - self.pulse_window().1,
             Switch::HoldExceededForward => self.hold_capacity - (self.motor_torque(y) - self.shaft_torque(y)),
             Switch::HoldExceededBackward => self.hold_capacity + (self.motor_torque(y) - self.shaft_torque(y)),
             Switch::LiftOff => self.load() - self.shaft_torque(y),
@@ -514,6 +551,8 @@ impl Powertrain {
                 let ((lo, hi), (va, vb)) = (sliding(), self.pulse_window());
                 hi < va || lo > vb
             }
+            Switch::PulseStartsRising => sliding().1 < self.pulse_window().0,
+            Switch::PulseStartsFalling => sliding().0 > self.pulse_window().1,
             // Linear where the motor's torque does not depend on the state
             // (switched off, or a law without speed); else not proved.
             Switch::HoldExceededForward | Switch::HoldExceededBackward => {
@@ -568,7 +607,7 @@ impl Powertrain {
                 self.modes.brake_clipped = true;
                 Transition::Quiet
             }
-            Switch::PulseStarts => {
+            Switch::PulseStarts | Switch::PulseStartsRising | Switch::PulseStartsFalling => {
                 self.modes.brake_clipped = false;
                 Transition::Quiet
             }

@@ -97,7 +97,7 @@ fn off_zero(ahead: f64) -> f64 {
 fn slot(s: Switch) -> usize {
     match s {
         Switch::BrakeStops => 0,
-        Switch::PulseEnds | Switch::PulseStarts => 1,
+        Switch::PulseEnds | Switch::PulseStarts | Switch::PulseStartsRising | Switch::PulseStartsFalling => 1,
         Switch::HoldExceededForward => 2,
         Switch::HoldExceededBackward => 3,
         Switch::LiftOff => 4,
@@ -364,6 +364,8 @@ mod tests {
             BrakeStops,
             PulseEnds,
             PulseStarts,
+            PulseStartsRising,
+            PulseStartsFalling,
             HoldExceededForward,
             HoldExceededBackward,
             LiftOff,
@@ -374,7 +376,9 @@ mod tests {
         for a in all {
             assert!(slot(a) < INDICATOR_COUNT && slot(a) != TWIST_RATE_INDICATOR);
             for b in all {
-                let shared = matches!((a, b), (PulseEnds, PulseStarts) | (PulseStarts, PulseEnds));
+                // The pulse's switches are never watched together: one slot.
+                let pulse = |s| matches!(s, PulseEnds | PulseStarts | PulseStartsRising | PulseStartsFalling);
+                let shared = pulse(a) && pulse(b);
                 assert!(a == b || shared || slot(a) != slot(b), "{a:?} and {b:?}");
             }
         }

@@ -23,7 +23,7 @@ const TAG: &[u8; 4] = b"MBPT";
 pub(super) const VERSION: u32 = 6;
 const HEADER: usize = 4 + 4 + 8;
 
-const SWITCHES: [Switch; 9] = [
+const SWITCHES: [Switch; 11] = [
     Switch::BrakeStops,
     Switch::PulseEnds,
     Switch::PulseStarts,
@@ -33,6 +33,8 @@ const SWITCHES: [Switch; 9] = [
     Switch::Landing,
     Switch::DriveBranchUp,
     Switch::DriveBranchDown,
+    Switch::PulseStartsRising,
+    Switch::PulseStartsFalling,
 ];
 const BRAKE_MODES: [BrakeMode; 4] = [BrakeMode::Released, BrakeMode::Forward, BrakeMode::Backward, BrakeMode::Stuck];
 const BRANCH_CHANGES: [BranchChange; 4] =
@@ -52,6 +54,8 @@ fn switch_code(s: Switch) -> f64 {
         Switch::Landing => 6.0,
         Switch::DriveBranchUp => 7.0,
         Switch::DriveBranchDown => 8.0,
+        Switch::PulseStartsRising => 9.0,
+        Switch::PulseStartsFalling => 10.0,
     }
 }
 fn brake_code(m: BrakeMode) -> f64 {

@@ -545,6 +545,63 @@ fn slip_ring_switches_are_located_on_their_bounds() {
     }
 }
 
+/// A clipped brake whose sliding speed passes right through the pulse's
+/// window within one sample of a step (odd seed 249's case 49 of the
+/// tolerance test). The brake slips from its hold at zero sliding speed,
+/// below the window (0.44 to 6.38 rad/s), and with no brake torque the
+/// drive pulls J1 through the window in about 7 ms of a long step. Watched
+/// as a window (negative inside it), DOP853 at 1e-7 found the switch
+/// positive at every sample, left the brake clipped, and J1 ran away to
+/// -133 rad/s: the peak 34 % off. The locator now watches the edge the
+/// speed must cross first. Checked against the model's own rule, not a
+/// reference run: wherever the sliding speed lies inside the window the
+/// brake has torque (B > 0 there), at every tolerance; and the runs agree
+/// with the one at 1e-12.
+#[test]
+fn a_sliding_speed_that_passes_through_the_pulse_window_is_seen() {
+    let mut p = Parameters {
+        load_case: LoadCase::BrakingAtFullSpeed,
+        direction: Direction::Closing,
+        drive: DriveLaw::External,
+        j1: 0.01049825265608851,
+        j2: 0.2540880858488549,
+        k: 0.6767303748526035,
+        c: 0.04967363174426129,
+        m1: 21.427805139600927,
+        m2: 9.53419075153054,
+        wn: 6.8210583091500965,
+        ..Parameters::default()
+    };
+    p.brake.mmax = 35.862164461162344;
+    p.brake.mhold = 16.77598058175828;
+    p.brake.c1 = 0.07346581869775173;
+    p.brake.c2 = 4.870257604659208;
+    let inputs = Inputs { drive_torque: -9.310843702712933, ..Inputs::default() };
+    let window = Powertrain::new(&p, Default::default()).unwrap().0.brake_window.expect("a pulse window");
+    let run = |tol: f64| {
+        let mut s = Simulation::new(p, 0.0, Some(tol), inputs).unwrap();
+        let mut slip = None;
+        s.advance(1.2828, &mut |e| if let Event::BrakeSlips { t, .. } = e { slip = Some(*t) }).unwrap();
+        assert!(slip.is_some_and(|t| t > 1.2), "test premise: the hold gives way at 1.2827 s");
+        for i in 1..=300 {
+            s.advance(1.2828 + 0.0001 * i as f64, &mut |_| {}).unwrap();
+            let o = s.outputs();
+            let v = -o.w1; // sliding backward
+            if v > window.0 * 1.001 && v < window.1 * 0.999 {
+                assert!(o.brake_torque.abs() > 0.0, "tol {tol:e}: no brake torque at sliding speed {v} inside {window:?}");
+            }
+        }
+        s.advance(8.0, &mut |_| {}).unwrap();
+        s.outputs()
+    };
+    let reference = run(1e-12);
+    for tol in [1e-5, 1e-6, 1e-7, 1e-8, 1e-9] {
+        let o = run(tol);
+        let e = (o.peak_spring_torque - reference.peak_spring_torque).abs() / reference.peak_spring_torque;
+        assert!(e < 10.0 * tol, "tol {tol:e}: peak off by {e:e}");
+    }
+}
+
 #[test]
 fn grazing_lift_off_does_not_chatter() {
     // Review finding: phi2 dips a rounding error below zero right after
