@@ -2,9 +2,11 @@
 //! sized for the errors the drive line forgets through its damping
 //! (`Simulation::MEMORY_PERIODS`); a cycle that sustains itself forgets
 //! none of its timing errors, whatever the damping, since its phase is
-//! neutral. Two kinds are recognised as the run goes:
+//! neutral. Three kinds are recognised as the run goes:
 //!
 //! - stick-slip: a brake that keeps holding and slipping (counted in holds);
+//! - bouncing: a deck that keeps lifting off its supports and landing on
+//!   them again (counted in landings);
 //! - a self-excited oscillation of the shaft: a squirrel-cage motor whose
 //!   torque rises with its speed (below breakdown) feeds more into the swing
 //!   than the shaft's damping takes out, and the twist keeps swinging with
@@ -18,6 +20,14 @@ use crate::solver::DenseOutput;
 /// the second: a hold lost once to the held oscillation's overshoot and
 /// then kept (the steep brake of issue 12) is a transient, not a cycle.
 pub(super) const STICK_SLIP_FROM_HOLD: u32 = 3;
+/// The deck's landing from which a run counts as bouncing on its supports:
+/// the first. A deck that falls back onto its supports lifts off again
+/// wherever the drive still pushes, every time alike, so the bounces are a
+/// cycle from the first landing on; counted from the third, seed 241's
+/// drive line of the tolerance test (a bounce every 2.1 s) had drifted to
+/// 9 tol before its third landing, and ended at 14 / 2.7 / 14 tol at 1e-5 /
+/// 1e-7 / 1e-9 (4.0 / 0.69 / 2.5 from the first).
+pub(super) const BOUNCING_FROM_LANDING: u32 = 1;
 /// Swings of the twist in a row (half periods, extremum to extremum) that
 /// keep their size from which the shaft counts as in a self-excited cycle:
 /// three periods, so that a swing pumped once by a change of load or of
@@ -31,8 +41,9 @@ const SWING_SIGNIFICANCE: f64 = 1e-2;
 /// What the run has seen of its cycles. Plain data, carried by a snapshot.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub(super) struct Cycles {
-    /// How often the brake has held.
+    /// How often the brake has held, and the deck landed.
     pub(super) brake_holds: u32,
+    pub(super) landings: u32,
     /// Extrema of the twist located so far (saturating; two are needed for a
     /// swing), the twist at the last one, and the last swing counted (0
     /// before the first).
@@ -54,19 +65,28 @@ impl Cycles {
     /// A run that starts with the twist rate `rate`, on the data `params`.
     pub(super) fn new(params: &Parameters, rate: f64) -> Self {
         let keep = (-0.25 / params.memory_periods()).exp();
-        Cycles { brake_holds: 0, extrema: 0, last_extremum: 0.0, last_swing: 0.0, lasting_swings: 0, rate, keep }
+        Cycles { brake_holds: 0, landings: 0, extrema: 0, last_extremum: 0.0, last_swing: 0.0, lasting_swings: 0, rate, keep }
     }
 
-    /// Whether the run is in cycles of either kind: from then on for good.
+    /// Whether the run is in cycles of any kind: from then on for good.
     #[inline]
     pub(super) fn sustained(&self) -> bool {
-        self.brake_holds >= STICK_SLIP_FROM_HOLD || self.lasting_swings >= CYCLE_FROM_SWINGS
+        self.brake_holds >= STICK_SLIP_FROM_HOLD
+            || self.landings >= BOUNCING_FROM_LANDING
+            || self.lasting_swings >= CYCLE_FROM_SWINGS
     }
 
     /// The brake has held once more; whether the run is in cycles from now on.
     pub(super) fn brake_held(&mut self) -> bool {
         let before = self.sustained();
         self.brake_holds = self.brake_holds.saturating_add(1);
+        self.sustained() && !before
+    }
+
+    /// The deck has landed once more; whether the run is in cycles from now on.
+    pub(super) fn landed(&mut self) -> bool {
+        let before = self.sustained();
+        self.landings = self.landings.saturating_add(1);
         self.sustained() && !before
     }
 
@@ -126,10 +146,11 @@ impl Cycles {
     }
 
     /// The same run with what a snapshot recorded (checked by the reader).
-    pub(super) fn with(self, recorded: [f64; 6]) -> Self {
-        let [holds, extrema, last_extremum, last_swing, lasting, rate] = recorded;
+    pub(super) fn with(self, recorded: [f64; 7]) -> Self {
+        let [holds, landings, extrema, last_extremum, last_swing, lasting, rate] = recorded;
         Cycles {
             brake_holds: holds as u32,
+            landings: landings as u32,
             extrema: extrema as u32,
             last_extremum,
             last_swing,
@@ -140,9 +161,10 @@ impl Cycles {
     }
 
     /// The words a snapshot records, in the order `with` takes them.
-    pub(super) fn recorded(&self) -> [f64; 6] {
+    pub(super) fn recorded(&self) -> [f64; 7] {
         [
             f64::from(self.brake_holds),
+            f64::from(self.landings),
             f64::from(self.extrema),
             self.last_extremum,
             self.last_swing,

@@ -364,16 +364,19 @@ impl<S: Stepper<N>> Integration<S> {
 
     fn apply(&mut self, s: Switch) {
         let transition = self.pt.handle(s, &mut self.y);
-        if let Transition::BrakeHeld { .. } = transition {
-            if self.cycles.brake_held() {
-                self.enter_cycles(CycleKind::StickSlip);
-            }
-        }
-        if let Transition::Landing { lost_energy } = transition {
-            self.impact_energy += lost_energy;
-        }
         if let Some(e) = Event::of(self.t, transition) {
             self.queue(e);
+        }
+        let cycles = match transition {
+            Transition::BrakeHeld { .. } => self.cycles.brake_held().then_some(CycleKind::StickSlip),
+            Transition::Landing { lost_energy } => {
+                self.impact_energy += lost_energy;
+                self.cycles.landed().then_some(CycleKind::Bouncing)
+            }
+            _ => None,
+        };
+        if let Some(kind) = cycles {
+            self.enter_cycles(kind);
         }
     }
 

@@ -53,10 +53,11 @@ impl Simulation {
     ///
     /// A run in self-sustained cycles remembers the errors of their timing
     /// for ever, whatever the damping: a cycle's phase is neutral, like an
-    /// undamped oscillation's. Two kinds are recognised as the run goes
+    /// undamped oscillation's. Three kinds are recognised as the run goes
     /// (`cycles`): a brake that keeps holding and slipping (from its third
-    /// hold), and a shaft that keeps swinging on its own (from the sixth
-    /// swing of the twist in a row that keeps its size: a squirrel-cage
+    /// hold), a deck that keeps falling back onto its supports (from its
+    /// first landing), and a shaft that keeps swinging on its own (from the
+    /// sixth swing of the twist in a row that keeps its size: a squirrel-cage
     /// motor stalled where its torque rises with its speed). From then on
     /// the target is the floor of 1/100, whatever the run's declared
     /// length: a stick-slip cycle takes many steps (a hundred in seed 61's,

@@ -19,7 +19,8 @@ const TAG: &[u8; 4] = b"MBPT";
 /// 3: the length of run it was set up for (it sizes the local error target).
 /// 4: the magnitudes the run has reached (they set the error weights).
 /// 5: how often the brake has held (stick-slip cycles tighten the target).
-/// 6: the twist's swings (a self-excited cycle tightens it too).
+/// 6: the deck's landings and the twist's swings (bouncing and a
+///    self-excited swing tighten it too).
 pub(super) const VERSION: u32 = 6;
 const HEADER: usize = 4 + 4 + 8;
 
@@ -240,6 +241,7 @@ fn encode_event(e: &Event) -> (f64, f64, f64) {
         Event::DriveBranch { t, what } => (5.0, t, branch_change_code(what)),
         Event::Cycles { t, kind: CycleKind::StickSlip } => (6.0, t, 0.0),
         Event::Cycles { t, kind: CycleKind::SelfExcited } => (6.0, t, 1.0),
+        Event::Cycles { t, kind: CycleKind::Bouncing } => (6.0, t, 2.0),
     }
 }
 
@@ -254,7 +256,15 @@ fn decode_event(r: &mut WordReader) -> Result<Event, StateError> {
         2 => Event::BrakeSlips { t, forward: flag()? },
         3 => Event::LiftOff { t },
         4 => Event::Landing { t },
-        6 => Event::Cycles { t, kind: if flag()? { CycleKind::SelfExcited } else { CycleKind::StickSlip } },
+        6 => Event::Cycles {
+            t,
+            kind: match value {
+                0.0 => CycleKind::StickSlip,
+                1.0 => CycleKind::SelfExcited,
+                2.0 => CycleKind::Bouncing,
+                _ => return Err(StateError::Corrupt { what: "queued event" }),
+            },
+        },
         _ => {
             let i = value as usize;
             if value.fract() != 0.0 || !(0.0..BRANCH_CHANGES.len() as f64).contains(&value) {
@@ -328,6 +338,7 @@ where
     let reached = run.reached.with(r.magnitude("reached twist")?, r.magnitude("reached deck angle")?, r.magnitude("reached speed")?);
     let cycles = run.cycles.with([
         r.count(f64::from(u32::MAX), "brake holds")? as f64,
+        r.count(f64::from(u32::MAX), "landings")? as f64,
         r.count(f64::from(u32::MAX), "twist extrema")? as f64,
         r.finite("last twist extremum")?,
         r.magnitude("last twist swing")?,
@@ -548,6 +559,7 @@ mod tests {
             Event::DriveBranch { t: 3.0, what: BranchChange::NextStep },
             Event::Cycles { t: 3.5, kind: CycleKind::StickSlip },
             Event::Cycles { t: 4.0, kind: CycleKind::SelfExcited },
+            Event::Cycles { t: 4.5, kind: CycleKind::Bouncing },
         ];
         let read = |words: [f64; 3]| {
             let bytes: Vec<u8> = words.iter().flat_map(|w| w.to_le_bytes()).collect();

@@ -104,6 +104,9 @@ pub enum CycleKind {
     /// The shaft keeps swinging on its own, with no event (from its sixth
     /// swing in a row that keeps its size).
     SelfExcited,
+    /// The deck keeps lifting off its supports and landing on them again
+    /// (from its first landing).
+    Bouncing,
 }
 
 impl Event {
@@ -165,9 +168,11 @@ impl fmt::Display for Event {
                 let what = match kind {
                     CycleKind::StickSlip => "brake in stick-slip cycles from t = ",
                     CycleKind::SelfExcited => "shaft swings on its own from t = ",
+                    CycleKind::Bouncing => "deck bounces on its supports from t = ",
                 };
                 let why = match kind {
                     CycleKind::StickSlip => "its third hold",
+                    CycleKind::Bouncing => "it fell back after a lift-off: each lift-off after this repeats the bounce",
                     CycleKind::SelfExcited => {
                         "six swings in a row keep their size: the motor's torque rises with its speed faster \
                          than the damping takes out"

@@ -405,14 +405,15 @@ fn poke(bytes: &[u8], index: usize, value: f64) -> Vec<u8> {
 fn snapshot_refuses_modes_that_contradict_the_state() {
     use movable_bridge_powertrain::simulation::StateError;
     // Word layout after the 24 parameters: tolerance, run length (flag and
-    // value), order, the 3 magnitudes reached, the 6 words of the cycles
-    // (the brake's holds, the twist's extrema, the last one, the last swing,
-    // the swings that kept their size, the twist rate), t, y[8], 3 inputs,
+    // value), order, the 3 magnitudes reached, the 7 words of the cycles
+    // (the brake's holds, the deck's landings, the twist's extrema, the last
+    // one, the last swing, the swings that kept their size, the twist rate),
+    // t, y[8], 3 inputs,
     // peak, peak time, impact energy, then the modes: emergency stop, brake
     // mode, clipping, deck, branch kind, branch index.
     let reached = 24 + 4;
     let holds = reached + 3;
-    let modes = holds + 6 + 1 + 8 + 3 + 3;
+    let modes = holds + 7 + 1 + 8 + 3 + 3;
     let p = Parameters { drive: DriveLaw::SlipRing, ..Parameters::default() };
     let mut s = sim(p, 1e-6);
     run_to(&mut s, 0.3);
@@ -427,14 +428,15 @@ fn snapshot_refuses_modes_that_contradict_the_state() {
     corrupt(poke(&bytes, modes + 5, 2.0), "saw-tooth 2 at u well below 2 / b0");
     corrupt(poke(&bytes, modes + 5, 1e9), "tooth index beyond the last tooth");
     corrupt(poke(&bytes, modes + 2, 1.0), "clipping without a sliding smoothed brake");
-    corrupt(poke(&bytes, holds + 6 + 1 + 8 + 3, -1.0), "negative peak");
+    corrupt(poke(&bytes, holds + 7 + 1 + 8 + 3, -1.0), "negative peak");
     corrupt(poke(&bytes, holds, 1.5), "half a hold");
     corrupt(poke(&bytes, holds, -1.0), "negative holds");
-    corrupt(poke(&bytes, holds + 1, 2.5), "half an extremum");
-    corrupt(poke(&bytes, holds + 2, f64::INFINITY), "infinite last extremum");
-    corrupt(poke(&bytes, holds + 3, -0.1), "negative swing");
-    corrupt(poke(&bytes, holds + 4, 7.0), "more lasting swings than recognise a cycle");
-    corrupt(poke(&bytes, holds + 5, f64::NAN), "twist rate NaN");
+    corrupt(poke(&bytes, holds + 1, -2.0), "negative landings");
+    corrupt(poke(&bytes, holds + 2, 2.5), "half an extremum");
+    corrupt(poke(&bytes, holds + 3, f64::INFINITY), "infinite last extremum");
+    corrupt(poke(&bytes, holds + 4, -0.1), "negative swing");
+    corrupt(poke(&bytes, holds + 5, 7.0), "more lasting swings than recognise a cycle");
+    corrupt(poke(&bytes, holds + 6, f64::NAN), "twist rate NaN");
     corrupt(poke(&bytes, reached + 2, -1.0), "negative speed reached");
     corrupt(poke(&bytes, reached, f64::NAN), "twist reached NaN");
 }

@@ -538,6 +538,48 @@ fn a_self_excited_cycle_tightens_the_target_and_a_snapshot_keeps_the_count() {
     }
 }
 
+/// Odd seed 241's case 41: a squirrel-cage motor opening a deck from its
+/// supports lifts it off, cannot hold it up, and the deck falls back, lands
+/// and is lifted off again: a bounce every 2.1 s, the same each time.
+fn bouncing_set() -> (Parameters, Inputs) {
+    let mut p = Parameters {
+        load_case: LoadCase::OpeningFromClosed,
+        direction: Direction::Opening,
+        drive: DriveLaw::SquirrelCage,
+        j1: 0.08277712424042913,
+        j2: 0.2843648009021336,
+        k: 2.89730566772956,
+        c: 0.2013118167512967,
+        m1: 17.53007627867968,
+        m2: 1.9007978525627962,
+        wn: 3.608950182465307,
+        w0: 5.0,
+        preloaded: false,
+        ..Parameters::default()
+    };
+    p.motor = movable_bridge_powertrain::model::params::MotorData { mst: 0.6037471779023962, mbd: 3.608737532191744, sb: 0.14133609007444772, sn: 0.03, b0: 1.720719058236184, b1: -2.7224054782578513 };
+    (p, Inputs { drive_torque: -9.670468822631126, ..Inputs::default() })
+}
+
+/// The bounces are a cycle whose timing errors add up like stick-slip's:
+/// under the damping's memory (1.4 periods) the set ended at 22 / 4.0 / 21
+/// tol at 1e-5 / 1e-7 / 1e-9, and counted from the third landing at 14 /
+/// 2.7 / 14. From the first landing (`cycles::BOUNCING_FROM_LANDING`) the
+/// run steps to the floor's target, and logs it there, once.
+#[test]
+fn the_bouncing_deck_of_seed_241_is_within_ten_tol() {
+    let (p, inputs) = bouncing_set();
+    let reference = run(p, inputs, 1e-12);
+    assert_within_ten_tol("seed 241's bouncing deck", p, inputs, &reference, &[1e-5, 1e-6, 1e-7, 1e-8, 1e-9]);
+    let mut s = Simulation::new(p, 0.0, Some(1e-7), inputs).unwrap();
+    let events = events_to(&mut s, 8.0);
+    let landings: Vec<f64> = events.iter().filter_map(|e| if let Event::Landing { t } = e { Some(*t) } else { None }).collect();
+    assert!(landings.len() >= 3, "test premise: the deck bounces ({events:?})");
+    let recognised: Vec<&Event> = events.iter().filter(|e| matches!(e, Event::Cycles { .. })).collect();
+    assert_eq!(recognised, [&Event::Cycles { t: landings[0], kind: CycleKind::Bouncing }]);
+    assert!((s.local_target() - 1e-7 * 0.1 * 1e-2).abs() <= 1e-22, "target {:e}", s.local_target());
+}
+
 /// The events of a run up to `t`.
 fn events_to(s: &mut Simulation, t: f64) -> Vec<Event> {
     let mut ev = Vec::new();
