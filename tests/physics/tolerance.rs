@@ -10,12 +10,13 @@
 //!
 //! Met on the default seed and on all 50 others of odd seeds 1-99 (worst
 //! tol-multiples in README.md, "Stiff modes and events (issue 12)"). Of
-//! odd seeds 101-199, 113 and 139 miss, in the final speeds only: both
-//! are squirrel-cage runs on the rising part of the motor's curve whose
-//! results move by 1e3 to 1e5 times any error made early (a swing that
-//! grows out of the run's own rounding; a drive line whose final speeds
-//! move by 5000 times a relative change of J1), which no local error
-//! target short of 1/1000 of the tolerance reaches. Each miss traced before had
+//! odd seeds 101-299, four miss. Three (113, 139, 293) are squirrel-cage
+//! runs on the rising part of the motor's curve whose final speeds move
+//! by 1e3 to 5e7 times any error made early (a swing that grows out of the
+//! run's own rounding; bouncing decks whose final speeds move by 5000 and
+//! 5e7 times a relative change of J1), which no local error target a
+//! stepper can meet reaches. One (291, stick-slip, 12 tol at 1e-5 only)
+//! is open: README. Each miss traced before had
 //! its cause in the stepper or its error weights, found with per-step
 //! diagnostics (true local and dense error of every step against a fine
 //! sub-stepping, the Jacobian's eigenvalues), and fixed there; the ranges
@@ -56,6 +57,13 @@
 //!   third hold on the local target takes the memory factor's floor, a
 //!   hundredth, whatever the run's declared length
 //!   (`Simulation::MEMORY_PERIODS`; the set has its own tests below).
+//! - A clipped brake whose sliding speed passed through the pulse's whole
+//!   window between two samples (seed 249, 3.4e6 tol at 1e-7): the window
+//!   switch stayed positive at every sample; now the edge the speed must
+//!   cross first is watched (tests/physics/model.rs has that set).
+//! - A bouncing deck sized by the damping's memory (seeds 241 and 243, 22
+//!   and 12 tol at 1e-5): from its first landing the run takes the floor's
+//!   target too (the set of 241 has its own test below).
 //! - A self-excited swing sized by the damping's memory (seed 39, 27 tol
 //!   at 1e-6 with the recognition disabled): a squirrel-cage motor stalled
 //!   against the closed deck, where its torque rises with its speed more
