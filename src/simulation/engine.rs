@@ -15,10 +15,15 @@ use crate::solver::{
 };
 use std::cell::Cell;
 
-/// The powertrain in one fixed mode, as the stepper sees it.
-struct ModeRhs<'a>(&'a Powertrain);
+/// The powertrain in one fixed mode, as the stepper sees it. `TO_EVENT`
+/// marks the one step to an event (`Integration::step_to_event`): a type of
+/// its own, so that the pair's step is compiled a second time for it and
+/// the step loop's copy keeps its single call site, inlined (with one
+/// shared copy called out of line the plain case cost 1.3 % more
+/// instructions).
+struct ModeRhs<'a, const TO_EVENT: bool>(&'a Powertrain);
 
-impl OdeSystem<N> for ModeRhs<'_> {
+impl<const TO_EVENT: bool> OdeSystem<N> for ModeRhs<'_, TO_EVENT> {
     /// The work integrals are quadratures: only the mechanical state is read.
     const STATES_READ: usize = MECHANICAL;
     #[inline]
@@ -332,7 +337,7 @@ impl<S: Stepper<N>> Integration<S> {
         }
         self.seg_live = false;
         let stats = self.stepper.stats();
-        self.stepper = S::restart(self.tol, &ModeRhs(&self.pt), self.t, self.y, self.h_max, h_hint, stats);
+        self.stepper = S::restart(self.tol, &ModeRhs::<false>(&self.pt), self.t, self.y, self.h_max, h_hint, stats);
         // The stepper's own first guess is 0.01 |y| / |y'|. Restarted where
         // the state is nearly zero on the scale of a tight tolerance (J1 at
         // rest at the untwisted point, tol 1e-10) that is ~1e-15 s, below the
@@ -410,8 +415,11 @@ impl<S: Stepper<N>> Integration<S> {
             }
             let (end, pending, start) = (seg.end, seg.pending, seg.dense.t0());
             let mut y = if pending.is_none() && end == self.stepper.t() { self.stepper.y() } else { seg.dense.eval(end) };
+            if pending.is_some_and(Self::restarts_from_a_step) && end > start {
+                y = self.step_to_event(start, end).unwrap_or(y);
+            }
             self.pt.hold_invariants(&mut y);
-            Self::commit(&mut self.peak, &mut self.peak_time, k, self.t, seg, end, &y);
+            Self::commit(&mut self.peak, &mut self.peak_time, k, self.t, &self.seg, end, &y);
             self.t = end;
             self.y = y;
             self.seg_live = false;
@@ -439,7 +447,7 @@ impl<S: Stepper<N>> Integration<S> {
         // step's interpolant is several hundred bytes, and copies of it per
         // step (out of the pair, out of the switching wrapper, into the
         // segment) cost more than the peak search.
-        match self.stepper.step_into(&ModeRhs(&self.pt), &mut self.seg.dense) {
+        match self.stepper.step_into(&ModeRhs::<false>(&self.pt), &mut self.seg.dense) {
             Ok(()) => {}
             Err(StepError::StepSizeUnderflow { .. }) => return Err(SimError::StepSizeUnderflow { t: self.t }),
             Err(StepError::NonFinite { .. }) => return Err(SimError::NonFinite { t: self.t }),
@@ -472,6 +480,45 @@ impl<S: Stepper<N>> Integration<S> {
             self.tol = tol;
             self.stepper.set_tolerance(tol);
         }
+    }
+
+    /// Whether the state where switch `s` ends a mode inside a step is taken
+    /// from a step of the pair to it (`step_to_event`) rather than from the
+    /// step's interpolant: at the smoothed brake's window edges. There, in
+    /// odd seed 291's stick-slip cycles (7 holds in 8 s, each slide entering
+    /// and leaving the window), the interpolant's state at the event left
+    /// the hold times drifting by about 5e-6 s a cycle at 1e-5 (12 tol in
+    /// the end; DOPRI5's interpolant is of order 4, its steps of order 5).
+    /// A step to the event there took the set to 0.66 tol, for 1 % more
+    /// instructions in the default smoothed braking run. Stepping to every
+    /// event does the same but costs the slip-ring opening 8.6 % (a tooth
+    /// is an event); stepping to the brake's and the deck's events alone
+    /// left the set at 12 tol.
+    #[inline]
+    fn restarts_from_a_step(s: Switch) -> bool {
+        matches!(s, Switch::PulseEnds | Switch::PulseStarts | Switch::PulseStartsRising | Switch::PulseStartsFalling)
+    }
+
+    /// The state at `end`, an event inside the step under way that started
+    /// at `start`, from one step of the pair from `start` to `end`; the run
+    /// takes over that stepper (its work counts in the statistics, and the
+    /// run restarts at the event anyway). None where the pair would not take
+    /// that step as it stands (its own bounds cut it short).
+    #[cold]
+    #[inline(never)]
+    fn step_to_event(&mut self, start: f64, end: f64) -> Option<State> {
+        let rhs = ModeRhs::<true>(&self.pt);
+        let y0 = self.seg.dense.eval(start);
+        let mut stepper = S::restart(self.tol, &rhs, start, y0, self.h_max, Some(end - start), self.stepper.stats());
+        stepper.set_h(end - start);
+        let mut dense = self.seg.dense;
+        stepper.step_into(&rhs, &mut dense).ok()?;
+        // start + (end - start) rounds to within an ulp or two of end.
+        if (stepper.t() - end).abs() > 8.0 * f64::EPSILON * end.abs() {
+            return None;
+        }
+        self.stepper = stepper;
+        Some(stepper.y())
     }
 
     /// The earliest switching function that turns negative inside the step.

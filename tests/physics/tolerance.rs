@@ -139,6 +139,13 @@ fn random_set(r: &mut Rng) -> (Parameters, Inputs) {
 const T_END: f64 = 8.0;
 const POINTS: usize = 80;
 
+/// A drive line as the explorer prints it: its load case, direction and
+/// drive law, then J1, J2, k, c, M1, M2, wn, w0, and whether it is preloaded.
+fn drive_line(load_case: LoadCase, direction: Direction, drive: DriveLaw, data: [f64; 8], preloaded: bool) -> Parameters {
+    let [j1, j2, k, c, m1, m2, wn, w0] = data;
+    Parameters { load_case, direction, drive, j1, j2, k, c, m1, m2, wn, w0, preloaded, ..Parameters::default() }
+}
+
 /// What a run gives: (peak spring torque, final w1, final w2, largest speed
 /// at the points), and for the diagnostics its explicit pair, how many of
 /// the points RODAS4 reached, and the steps taken.
@@ -307,21 +314,13 @@ fn a_declared_stop_time_keeps_lightly_damped_runs_within_ten_tol() {
 /// tol at 1e-5 on the peak); now its steps stop at h max |J_ii| = 0.8.
 #[test]
 fn the_overloaded_slip_ring_motor_of_seed_19_is_within_ten_tol() {
-    let mut p = Parameters {
-        load_case: LoadCase::OpeningFromClosed,
-        direction: Direction::Opening,
-        drive: DriveLaw::SlipRing,
-        j1: 0.017807917255991183,
-        j2: 0.17699934132260536,
-        k: 1.8555710544346724,
-        c: 0.0686179109288968,
-        m1: -19.756264834761865,
-        m2: 2.6065153224569877,
-        wn: 2.8834303976432043,
-        w0: 5.0,
-        preloaded: true,
-        ..Parameters::default()
-    };
+    let mut p = drive_line(
+        LoadCase::OpeningFromClosed,
+        Direction::Opening,
+        DriveLaw::SlipRing,
+        [0.017807917255991183, 0.17699934132260536, 1.8555710544346724, 0.0686179109288968, -19.756264834761865, 2.6065153224569877, 2.8834303976432043, 5.0],
+        true,
+    );
     p.motor.mst = 0.9884425753239106;
     p.motor.mbd = 2.6317002134312735;
     p.motor.sb = 0.3804173378408374;
@@ -345,21 +344,13 @@ fn the_overloaded_slip_ring_motor_of_seed_19_is_within_ten_tol() {
 /// now follow the magnitudes the run reaches.
 #[test]
 fn a_weak_motor_stalled_on_the_supports_of_seed_37_is_within_ten_tol() {
-    let mut p = Parameters {
-        load_case: LoadCase::OpeningFromClosed,
-        direction: Direction::Closing,
-        drive: DriveLaw::SquirrelCage,
-        j1: 0.03257676849900573,
-        j2: 0.0583249867858454,
-        k: 12.393839069019347,
-        c: 0.009881425123448369,
-        m1: -21.142224865308805,
-        m2: 5.878942700211686,
-        wn: 20.856823069030405,
-        w0: 0.0,
-        preloaded: false,
-        ..Parameters::default()
-    };
+    let mut p = drive_line(
+        LoadCase::OpeningFromClosed,
+        Direction::Closing,
+        DriveLaw::SquirrelCage,
+        [0.03257676849900573, 0.0583249867858454, 12.393839069019347, 0.009881425123448369, -21.142224865308805, 5.878942700211686, 20.856823069030405, 0.0],
+        false,
+    );
     p.motor.mst = 0.1742037657086948;
     p.motor.mbd = 2.331198127928007;
     p.motor.sb = 0.13158095937061837;
@@ -379,21 +370,13 @@ fn a_weak_motor_stalled_on_the_supports_of_seed_37_is_within_ten_tol() {
 /// A brake in stick-slip cycles: a light J1 dragged through a weak hold by a
 /// heavy deck (seed 61's case 56, 25 holds in 8 s).
 fn stick_slip_set() -> (Parameters, Inputs) {
-    let mut p = Parameters {
-        load_case: LoadCase::BrakingAtFullSpeed,
-        direction: Direction::Opening,
-        drive: DriveLaw::SlipRing,
-        j1: 0.020088487333784166,
-        j2: 0.376593049316914,
-        k: 4.038969574531266,
-        c: 0.03146715309287445,
-        m1: -8.896314765389025,
-        m2: 8.880825621538245,
-        wn: 34.85423650267345,
-        w0: 5.0,
-        preloaded: true,
-        ..Parameters::default()
-    };
+    let mut p = drive_line(
+        LoadCase::BrakingAtFullSpeed,
+        Direction::Opening,
+        DriveLaw::SlipRing,
+        [0.020088487333784166, 0.376593049316914, 4.038969574531266, 0.03146715309287445, -8.896314765389025, 8.880825621538245, 34.85423650267345, 5.0],
+        true,
+    );
     p.motor = movable_bridge_powertrain::model::params::MotorData { mst: 5.488789967455773, mbd: 6.952367335102869, sb: 0.529586003755841, sn: 0.03, b0: 12.239809169157342, b1: -1.586362768196607 };
     p.brake.law = BrakeLaw::Smoothed;
     p.brake.mmax = 38.909117313031786;
@@ -466,21 +449,13 @@ fn the_stick_slip_cycles_of_seed_61_are_within_ten_tol() {
 /// event at all. The data's damping forgets an error in 0.86 periods; the
 /// cycle's phase forgets none.
 fn self_excited_set() -> (Parameters, Inputs) {
-    let mut p = Parameters {
-        load_case: LoadCase::OpeningFromClosed,
-        direction: Direction::Closing,
-        drive: DriveLaw::SquirrelCage,
-        j1: 0.019484245225576954,
-        j2: 0.11263973297568335,
-        k: 24.768277560760236,
-        c: 0.6150521978402108,
-        m1: -18.166322340616777,
-        m2: 13.887610158928847,
-        wn: 2.5229145212349198,
-        w0: 0.0,
-        preloaded: false,
-        ..Parameters::default()
-    };
+    let mut p = drive_line(
+        LoadCase::OpeningFromClosed,
+        Direction::Closing,
+        DriveLaw::SquirrelCage,
+        [0.019484245225576954, 0.11263973297568335, 24.768277560760236, 0.6150521978402108, -18.166322340616777, 13.887610158928847, 2.5229145212349198, 0.0],
+        false,
+    );
     p.motor = movable_bridge_powertrain::model::params::MotorData { mst: 1.4972237257015253, mbd: 6.5281556882353975, sb: 0.34175834641389075, sn: 0.03, b0: 13.158214890092614, b1: -5.976525782333128 };
     p.brake.mmax = 2.062867139378602;
     p.brake.mhold = 3.039518632313129;
@@ -550,21 +525,13 @@ fn a_self_excited_cycle_tightens_the_target_and_a_snapshot_keeps_the_count() {
 /// supports lifts it off, cannot hold it up, and the deck falls back, lands
 /// and is lifted off again: a bounce every 2.1 s, the same each time.
 fn bouncing_set() -> (Parameters, Inputs) {
-    let mut p = Parameters {
-        load_case: LoadCase::OpeningFromClosed,
-        direction: Direction::Opening,
-        drive: DriveLaw::SquirrelCage,
-        j1: 0.08277712424042913,
-        j2: 0.2843648009021336,
-        k: 2.89730566772956,
-        c: 0.2013118167512967,
-        m1: 17.53007627867968,
-        m2: 1.9007978525627962,
-        wn: 3.608950182465307,
-        w0: 5.0,
-        preloaded: false,
-        ..Parameters::default()
-    };
+    let mut p = drive_line(
+        LoadCase::OpeningFromClosed,
+        Direction::Opening,
+        DriveLaw::SquirrelCage,
+        [0.08277712424042913, 0.2843648009021336, 2.89730566772956, 0.2013118167512967, 17.53007627867968, 1.9007978525627962, 3.608950182465307, 5.0],
+        false,
+    );
     p.motor = movable_bridge_powertrain::model::params::MotorData { mst: 0.6037471779023962, mbd: 3.608737532191744, sb: 0.14133609007444772, sn: 0.03, b0: 1.720719058236184, b1: -2.7224054782578513 };
     (p, Inputs { drive_torque: -9.670468822631126, ..Inputs::default() })
 }
@@ -586,6 +553,34 @@ fn the_bouncing_deck_of_seed_241_is_within_ten_tol() {
     let recognised: Vec<&Event> = events.iter().filter(|e| matches!(e, Event::Cycles { .. })).collect();
     assert_eq!(recognised, [&Event::Cycles { t: landings[0], kind: CycleKind::Bouncing }]);
     assert!((s.local_target() - 1e-7 * 0.1 * 1e-2).abs() <= 1e-22, "target {:e}", s.local_target());
+}
+
+/// Odd seed 291's case 3: a braking run whose constant drive keeps pulling
+/// against a smoothed brake, 7 holds in 8 s, each slide entering and leaving
+/// the pulse's window, while the deck runs away downward.
+fn sliding_window_set() -> (Parameters, Inputs) {
+    let mut p = drive_line(
+        LoadCase::BrakingAtFullSpeed,
+        Direction::Closing,
+        DriveLaw::Constant,
+        [0.028845816071433213, 0.47143654467169366, 1.3176632803490105, 0.028201053080975282, -18.18410472816796, 6.852180861205777, 31.902034492898842, 5.0],
+        false,
+    );
+    p.motor = movable_bridge_powertrain::model::params::MotorData { mst: 2.5963913073353124, mbd: 13.679835378578327, sb: 0.10688439153862817, sn: 0.03, b0: 3.8977771930369376, b1: -4.643406145334779 };
+    p.brake = movable_bridge_powertrain::model::params::BrakeData { law: BrakeLaw::Smoothed, mmax: 7.045329510936425, mhold: 32.778667312899195, c1: 2.4706112310428976, c2: 4.949626535758538, normalize: true };
+    (p, Inputs { drive_torque: -19.459388794519185, ..Inputs::default() })
+}
+
+/// With the state at the pulse's window edges taken from the step's
+/// interpolant the hold times drifted by about 5e-6 s a cycle at 1e-5
+/// (DOPRI5), 12.1 tol in the end; from a step of the pair to the event
+/// (`engine::restarts_from_a_step`) 0.66.
+#[test]
+fn the_stick_slip_slides_of_seed_291_are_within_ten_tol() {
+    let (p, inputs) = sliding_window_set();
+    let reference = run(p, inputs, 1e-12);
+    assert!(reference.values.3 > 200.0, "test premise: J1 swings out in the slides ({:?})", reference.values);
+    assert_within_ten_tol("seed 291's slides through the pulse window", p, inputs, &reference, &[1e-5, 1e-6, 1e-7, 1e-8, 1e-9]);
 }
 
 /// The events of a run up to `t`.
