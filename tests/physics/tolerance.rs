@@ -10,13 +10,12 @@
 //!
 //! Met on the default seed and on all 50 others of odd seeds 1-99 (worst
 //! tol-multiples in README.md, "Stiff modes and events (issue 12)"). Of
-//! odd seeds 101-299, four miss. Three (113, 139, 293) are squirrel-cage
-//! runs on the rising part of the motor's curve whose final speeds move
-//! by 1e3 to 5e7 times any error made early (a swing that grows out of the
-//! run's own rounding; bouncing decks whose final speeds move by 5000 and
-//! 5e7 times a relative change of J1), which no local error target a
-//! stepper can meet reaches. One (291, stick-slip, 12 tol at 1e-5 only)
-//! is open: README. Each miss traced before had
+//! odd seeds 101-299, three miss (113, 139, 293): squirrel-cage runs on
+//! the rising part of the motor's curve whose final speeds move by 1e3 to
+//! 5e7 times any error made early (a swing that grows out of the run's own
+//! rounding; bouncing decks whose final speeds move by 5000 and 5e7 times
+//! a relative change of J1), which no local error target a stepper can
+//! meet reaches. Each other miss traced had
 //! its cause in the stepper or its error weights, found with per-step
 //! diagnostics (true local and dense error of every step against a fine
 //! sub-stepping, the Jacobian's eigenvalues), and fixed there; the ranges
@@ -61,6 +60,10 @@
 //!   window between two samples (seed 249, 3.4e6 tol at 1e-7): the window
 //!   switch stayed positive at every sample; now the edge the speed must
 //!   cross first is watched (tests/physics/model.rs has that set).
+//! - The state at the smoothed brake's window edges taken from DOPRI5's
+//!   interpolant (seed 291, 12 tol at 1e-5): the hold times of its
+//!   stick-slip cycles drifted; now a step of the pair to those events
+//!   gives it (`engine::restarts_from_a_step`; the set has its own test).
 //! - A bouncing deck sized by the damping's memory (seeds 241 and 243, 22
 //!   and 12 tol at 1e-5): from its first landing the run takes the floor's
 //!   target too (the set of 241 has its own test below).
