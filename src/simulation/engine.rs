@@ -500,13 +500,20 @@ impl<S: Stepper<N>> Integration<S> {
     }
 
     /// The state at `end`, an event inside the step under way that started
-    /// at `start`, from one step of the pair from `start` to `end`; the run
-    /// takes over that stepper (its work counts in the statistics, and the
-    /// run restarts at the event anyway). None where the pair would not take
-    /// that step as it stands (its own bounds cut it short).
+    /// at `start`, from one step of the explicit pair from `start` to `end`;
+    /// the run takes over that stepper (its work counts in the statistics,
+    /// and the run restarts at the event anyway). None on a stiff stretch,
+    /// or where the pair would not take that step as it stands (its own
+    /// bounds cut it short): then the interpolant's state stands.
     #[cold]
     #[inline(never)]
     fn step_to_event(&mut self, start: f64, end: f64) -> Option<State> {
+        // A stretch on RODAS4 is stiff: the explicit pair that a restart
+        // begins with may not take that step stably (the steep brake's
+        // window edges cost 12 % more trying).
+        if self.stepper.method() == "RODAS4" {
+            return None;
+        }
         let rhs = ModeRhs::<true>(&self.pt);
         let y0 = self.seg.dense.eval(start);
         let mut stepper = S::restart(self.tol, &rhs, start, y0, self.h_max, Some(end - start), self.stepper.stats());
