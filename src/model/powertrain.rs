@@ -169,6 +169,17 @@ pub enum Switch {
     DriveBranchDown,
 }
 
+impl Switch {
+    /// The mode's own switch that this one watches for: a clipped brake's
+    /// window edge stands for the window (`PulseStarts`).
+    pub fn of_mode(self) -> Switch {
+        match self {
+            Switch::PulseStartsRising | Switch::PulseStartsFalling => Switch::PulseStarts,
+            s => s,
+        }
+    }
+}
+
 /// The switches that are active in a mode, without allocating.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct SwitchSet {

@@ -195,7 +195,8 @@ pub(super) struct Integration<S: Stepper<N>> {
     /// Events located outside `advance` (input changes), reported by the next one.
     pub(super) queued: EventQueue,
     /// What the run has seen of self-sustained cycles (the brake's holds, the
-    /// twist's swings): in them it steps to a tighter local target
+    /// deck's landings, the twist's swings): in them it steps to a tighter
+    /// local target
     /// (`Simulation::MEMORY_PERIODS`), so a snapshot carries them.
     pub(super) cycles: Cycles,
 }

@@ -490,7 +490,7 @@ fn check_consistency<S: Stepper<N>>(
             if (t1 - stepper.t()).abs() > 4.0 * f64::EPSILON * t1.abs().max(1.0) {
                 return bad("step under way does not end where the stepper is");
             }
-            if seg.pending.is_some_and(|p| !pt.switches().iter().any(|s| s == p)) {
+            if seg.pending.is_some_and(|p| !pt.switches().iter().any(|s| s == p.of_mode())) {
                 return bad("pending event that the modes do not watch");
             }
             if seg.candidates[..seg.n_candidates].iter().any(|&(tc, v)| !(tc >= t0 && tc <= seg.end && v >= 0.0)) {

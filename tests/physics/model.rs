@@ -558,7 +558,9 @@ fn slip_ring_switches_are_located_on_their_bounds() {
 /// speed must cross first. Checked against the model's own rule, not a
 /// reference run: wherever the sliding speed lies inside the window the
 /// brake has torque (B > 0 there), at every tolerance; and the runs agree
-/// with the one at 1e-12.
+/// with the one at 1e-12. A snapshot taken inside the step whose event is
+/// the window's edge restores and continues bit for bit (the reader had
+/// refused the edge as a switch the modes do not watch).
 #[test]
 fn a_sliding_speed_that_passes_through_the_pulse_window_is_seen() {
     let mut p = Parameters {
@@ -585,6 +587,12 @@ fn a_sliding_speed_that_passes_through_the_pulse_window_is_seen() {
         let mut slip = None;
         s.advance(1.2828, &mut |e| if let Event::BrakeSlips { t, .. } = e { slip = Some(*t) }).unwrap();
         assert!(slip.is_some_and(|t| t > 1.2), "test premise: the hold gives way at 1.2827 s");
+        // A snapshot taken here, inside the step that enters the window,
+        // restores and continues bit for bit.
+        let mut bytes = Vec::new();
+        s.serialize(&mut bytes);
+        let mut restored = Simulation::deserialize(&bytes, &p).unwrap_or_else(|e| panic!("tol {tol:e}: own state refused: {e}"));
+        restored.advance(2.0, &mut |_| {}).unwrap();
         for i in 1..=300 {
             s.advance(1.2828 + 0.0001 * i as f64, &mut |_| {}).unwrap();
             let o = s.outputs();
@@ -593,6 +601,10 @@ fn a_sliding_speed_that_passes_through_the_pulse_window_is_seen() {
                 assert!(o.brake_torque.abs() > 0.0, "tol {tol:e}: no brake torque at sliding speed {v} inside {window:?}");
             }
         }
+        let at_2s = s.clone();
+        let mut at_2s = at_2s;
+        at_2s.advance(2.0, &mut |_| {}).unwrap();
+        assert_eq!(at_2s.outputs(), restored.outputs(), "tol {tol:e}: the restored run took other steps");
         s.advance(8.0, &mut |_| {}).unwrap();
         s.outputs()
     };
