@@ -96,7 +96,7 @@ pub enum Event {
     Cycles { t: f64, kind: CycleKind },
 }
 
-/// The two kinds of self-sustained cycles a run recognises as it goes.
+/// The three kinds of self-sustained cycles a run recognises as it goes.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum CycleKind {
     /// The brake keeps holding and slipping (from its third hold).
