@@ -506,7 +506,7 @@ impl Powertrain {
     #[inline]
     pub fn switch_value(&self, s: Switch, y: &State) -> f64 {
         let w1 = Self::w1(y);
-        let sliding_speed = if self.modes.brake == BrakeMode::Backward { -w1 } else { w1 };
+        let sliding_speed = self.sliding_speed(y);
         match s {
             Switch::BrakeStops => sliding_speed,
             Switch::PulseEnds => {

@@ -165,18 +165,17 @@ impl fmt::Display for Event {
             Event::Landing { t } => write!(f, "deck lands on its supports at t = {t} s"),
             Event::DriveBranch { t, what } => write!(f, "drive law switches at t = {t} s: {}", what.message()),
             Event::Cycles { t, kind } => {
-                let what = match kind {
-                    CycleKind::StickSlip => "brake in stick-slip cycles from t = ",
-                    CycleKind::SelfExcited => "shaft swings on its own from t = ",
-                    CycleKind::Bouncing => "deck bounces on its supports from t = ",
-                };
-                let why = match kind {
-                    CycleKind::StickSlip => "its third hold",
-                    CycleKind::Bouncing => "it fell back after a lift-off: each lift-off after this repeats the bounce",
-                    CycleKind::SelfExcited => {
+                let (what, why) = match kind {
+                    CycleKind::StickSlip => ("brake in stick-slip cycles from t = ", "its third hold"),
+                    CycleKind::Bouncing => (
+                        "deck bounces on its supports from t = ",
+                        "it fell back after a lift-off: each lift-off after this repeats the bounce",
+                    ),
+                    CycleKind::SelfExcited => (
+                        "shaft swings on its own from t = ",
                         "six swings in a row keep their size: the motor's torque rises with its speed faster \
-                         than the damping takes out"
-                    }
+                         than the damping takes out",
+                    ),
                 };
                 write!(
                     f,
