@@ -181,7 +181,7 @@ impl Switch {
 }
 
 /// The switches that are active in a mode, without allocating.
-#[derive(Clone, Copy, Debug, Default)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct SwitchSet {
     items: [Option<Switch>; 6],
     len: usize,
@@ -415,7 +415,7 @@ impl Powertrain {
 
     /// The switching functions of the current mode.
     pub fn switches(&self) -> SwitchSet {
-        self.switch_set(None)
+        self.switch_set(None, None)
     }
 
     /// The switching functions the event locator must watch over a step that
@@ -423,19 +423,30 @@ impl Powertrain {
     /// `hold_is_secure` proves that the hold outlasts the step.
     #[inline]
     pub fn switches_to_watch(&self, y: &State) -> SwitchSet {
-        self.switch_set(Some(y))
+        self.switch_set(Some(y), Some(y))
     }
 
-    /// The mode's switches; with the step's start `y`, less a hold proved secure.
+    /// The switching functions an importer's solver watches for the whole
+    /// mode (Model Exchange), fixed at `entry`, the state where the modes
+    /// were entered: a clipped brake's window edge that the sliding speed
+    /// meets first from there, so that one solver step across the whole
+    /// window still shows a sign change (the window's own form is positive
+    /// on both sides of it).
+    pub fn switches_entered_at(&self, entry: &State) -> SwitchSet {
+        self.switch_set(Some(entry), None)
+    }
+
+    /// The mode's switches; a clipped brake's window edge chosen from
+    /// `edge_from` (else the window), less a hold that `hold_from` proves secure.
     #[inline(always)]
-    fn switch_set(&self, step_from: Option<&State>) -> SwitchSet {
+    fn switch_set(&self, edge_from: Option<&State>, hold_from: Option<&State>) -> SwitchSet {
         let mut set = SwitchSet::default();
         let m = &self.modes;
         match m.brake {
             BrakeMode::Forward | BrakeMode::Backward => {
                 set.push(Switch::BrakeStops);
                 if self.brake.law == BrakeLaw::Smoothed {
-                    set.push(match step_from {
+                    set.push(match edge_from {
                         Some(y) if m.brake_clipped => self.pulse_start_from(y),
                         None if m.brake_clipped => Switch::PulseStarts,
                         _ => Switch::PulseEnds,
@@ -443,7 +454,7 @@ impl Powertrain {
                 }
             }
             // Asked only when held: the proof costs the other modes nothing.
-            BrakeMode::Stuck if !step_from.is_some_and(|y| self.hold_is_secure(y)) => {
+            BrakeMode::Stuck if !hold_from.is_some_and(|y| self.hold_is_secure(y)) => {
                 set.push(Switch::HoldExceededForward);
                 set.push(Switch::HoldExceededBackward);
             }

@@ -19,7 +19,7 @@ use super::engine::{SETTLE_LIMIT, STALL_LIMIT};
 use super::error_scale::state_scale;
 use super::{Event, Inputs, Outputs, SimError};
 use crate::model::params::{LoadCase, ParamError, Parameters};
-use crate::model::powertrain::{BrakeMode, DeckMode, Loads, Powertrain, State, Switch, Transition, DTHETA, PHI2, THETA, W2};
+use crate::model::powertrain::{BrakeMode, DeckMode, Loads, Powertrain, State, Switch, SwitchSet, Transition, DTHETA, PHI2, THETA, W2};
 use std::fmt;
 
 /// Number of continuous states.
@@ -62,13 +62,13 @@ fn probe(pt: &Powertrain, y: &State, dt: f64) -> State {
     y + pt.derivative(y) * dt
 }
 
-/// The event indicators of the powertrain in its current modes at `y` (see
-/// [`Exchange::event_indicators`]); also readable in Co-Simulation, as the
-/// `eventIndicator.*` variables.
-pub(crate) fn event_indicators(pt: &Powertrain, y: &State) -> [f64; INDICATOR_COUNT] {
+/// The event indicators of the powertrain in its current modes at `y`, of
+/// the mode's `switches` (see [`Exchange::event_indicators`]); also readable
+/// in Co-Simulation, as the `eventIndicator.*` variables.
+pub(crate) fn event_indicators(pt: &Powertrain, switches: SwitchSet, y: &State) -> [f64; INDICATOR_COUNT] {
     let dt = probe_time(&pt.params);
     let mut z = [INACTIVE; INDICATOR_COUNT];
-    for s in pt.switches().iter() {
+    for s in switches.iter() {
         let v = pt.switch_value(s, y);
         z[slot(s)] = if v == 0.0 { off_zero(pt.switch_value(s, &probe(pt, y, dt))) } else { v };
     }
@@ -139,6 +139,10 @@ pub struct Exchange {
     t: f64,
     /// The powertrain's state; the work integrals stay zero.
     y: State,
+    /// The switches of the current modes, as the indicators show them for
+    /// the whole mode: fixed where the modes were entered
+    /// (`Powertrain::switches_entered_at`), renewed at every mode change.
+    watched: SwitchSet,
     inputs: Inputs,
     nominals: [f64; STATE_COUNT],
     /// How far ahead a switch on its boundary is probed [s] (see `due_on_boundary`).
@@ -167,6 +171,7 @@ impl Exchange {
             pt,
             t: start_time,
             y,
+            watched: pt.switches_entered_at(&y),
             inputs,
             nominals: STATE_INDEX.map(|i| scale[i]),
             probe_time: probe_time(&params),
@@ -178,6 +183,7 @@ impl Exchange {
         };
         if params.load_case == LoadCase::BrakingAtFullSpeed || inputs.emergency_stop {
             run.pt.apply_emergency_stop(&run.y);
+            run.watched = run.pt.switches_entered_at(&run.y);
             on_event(&Event::EmergencyStop { t: start_time });
         }
         run.settle(on_event);
@@ -247,8 +253,13 @@ impl Exchange {
     /// "root found at and very near t". An exact zero is reported as the
     /// smallest normal number with the sign the flow gives it an instant
     /// later (positive if the flow does not move it at first order).
+    ///
+    /// A clipped smoothed brake's indicator is its sliding speed's distance to
+    /// the window edge it meets first from where the mode was entered, not
+    /// to the window: positive on both sides of the window, the window's own
+    /// form would show no sign change across a solver step that spans it.
     pub fn event_indicators(&self) -> [f64; INDICATOR_COUNT] {
-        event_indicators(&self.pt, &self.y)
+        event_indicators(&self.pt, self.watched, &self.y)
     }
 
     fn probe(&self) -> State {
@@ -272,6 +283,7 @@ impl Exchange {
         let mut changed = false;
         if self.inputs.emergency_stop && !self.pt.modes.emergency_stop {
             self.pt.apply_emergency_stop(&self.y);
+            self.watched = self.pt.switches_entered_at(&self.y);
             on_event(&Event::EmergencyStop { t: self.t });
             changed = true;
         }
@@ -298,7 +310,7 @@ impl Exchange {
 
     /// The local variables (states, derivatives, event indicators) now.
     pub fn locals(&self) -> super::Locals {
-        super::Locals::of(&self.pt, &self.y)
+        super::Locals::of(&self.pt, self.watched, &self.y)
     }
 
     /// The outputs; the peak includes the current point.
@@ -328,20 +340,24 @@ impl Exchange {
     /// not at first order (the deck just lifted, w2 = dw2 = 0) is not due.
     fn due_on_boundary(&self) -> Option<Switch> {
         let probe = self.probe();
-        self.pt
-            .switches()
-            .iter()
-            .find(|&s| self.pt.switch_value(s, &self.y) == 0.0 && self.pt.switch_value(s, &probe) < 0.0)
+        self.watched.iter().find(|&s| self.pt.switch_value(s, &self.y) == 0.0 && self.pt.switch_value(s, &probe) < 0.0)
+    }
+
+    /// The first watched switch that is negative here, or on its boundary
+    /// and about to be: the mode change to carry out next.
+    fn due(&self) -> Option<Switch> {
+        self.watched.iter().find(|&s| self.pt.switch_value(s, &self.y) < 0.0).or_else(|| self.due_on_boundary())
     }
 
     /// Every mode change due at this point, at most `SETTLE_LIMIT`: how many
     /// were made, and whether more are due.
     fn settle(&mut self, on_event: &mut dyn FnMut(&Event)) -> (usize, bool) {
         for n in 0..SETTLE_LIMIT {
-            let Some(s) = self.pt.due_switch(&self.y).or_else(|| self.due_on_boundary()) else {
+            let Some(s) = self.due() else {
                 return (n, false);
             };
             let transition = self.pt.handle(s, &mut self.y);
+            self.watched = self.pt.switches_entered_at(&self.y);
             if let Transition::Landing { lost_energy } = transition {
                 self.impact_energy += lost_energy;
             }
@@ -349,7 +365,7 @@ impl Exchange {
                 on_event(&e);
             }
         }
-        (SETTLE_LIMIT, self.pt.due_switch(&self.y).or_else(|| self.due_on_boundary()).is_some())
+        (SETTLE_LIMIT, self.due().is_some())
     }
 }
 

@@ -191,9 +191,11 @@ impl Simulation {
     pub fn outputs(&self) -> Outputs {
         with_run!(self, r => r.outputs())
     }
-    /// The Model Exchange locals (states, derivatives, event indicators) now.
+    /// The Model Exchange locals (states, derivatives, event indicators) now;
+    /// a clipped brake's indicator measured to the window edge that a step
+    /// from here watches.
     pub fn locals(&self) -> Locals {
-        with_run!(self, r => Locals::of(&r.pt, &r.y))
+        with_run!(self, r => Locals::of(&r.pt, r.pt.switches_entered_at(&r.y), &r.y))
     }
     /// Work done so far (for benchmarks).
     pub fn stats(&self) -> Stats {

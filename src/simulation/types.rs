@@ -1,7 +1,7 @@
 //! What a run takes and reports: its inputs, its outputs, the discrete events
 //! it locates (for the log) and why an `advance` can stop short.
 
-use crate::model::powertrain::{BranchChange, BrakeMode, DeckMode, Powertrain, State, Transition, DTHETA, PHI2, THETA, W2};
+use crate::model::powertrain::{BranchChange, BrakeMode, DeckMode, Powertrain, State, SwitchSet, Transition, DTHETA, PHI2, THETA, W2};
 use std::fmt;
 
 /// The model's inputs; each holds its value until it is set again.
@@ -49,7 +49,8 @@ pub struct Locals {
 }
 
 impl Locals {
-    pub(crate) fn of(pt: &Powertrain, y: &State) -> Locals {
+    /// At `y`, with the mode's `switches` as the indicators watch them.
+    pub(crate) fn of(pt: &Powertrain, switches: SwitchSet, y: &State) -> Locals {
         let d = pt.derivative(y);
         Locals {
             twist: y[THETA],
@@ -57,7 +58,7 @@ impl Locals {
             phi2_rate: y[W2],
             twist_acceleration: d[DTHETA],
             w2_acceleration: d[W2],
-            event_indicators: super::exchange::event_indicators(pt, y),
+            event_indicators: super::exchange::event_indicators(pt, switches, y),
         }
     }
 }

@@ -10,6 +10,9 @@ use movable_bridge_powertrain::simulation::exchange::{
 };
 use movable_bridge_powertrain::{Event, Inputs, Simulation};
 
+#[path = "sets.rs"]
+mod sets;
+
 type X = [f64; STATE_COUNT];
 
 /// The importer side: RK4 over the engine's right-hand side.
@@ -63,10 +66,16 @@ impl Importer {
     /// Integrate to `t_end` with steps of at most `h`, locating every crossing
     /// to 1e-13 s and handling it there (at the point just past it).
     fn run(&mut self, t_end: f64, h: f64) {
+        self.run_to_events(t_end, h, usize::MAX);
+    }
+
+    /// `run`, stopping right after the `events`-th located event.
+    fn run_to_events(&mut self, t_end: f64, h: f64, events: usize) {
         let mut t = self.ex.time();
         let mut x = self.ex.states();
         let mut z0 = self.ex.event_indicators();
-        while t < t_end {
+        let mut located = 0;
+        while t < t_end && located < events {
             let step = h.min(t_end - t);
             let x1 = rk4(&mut self.ex, t, &x, step);
             let z1 = self.indicators_at(t + step, &x1);
@@ -91,6 +100,7 @@ impl Importer {
             self.ex.completed_integrator_step();
             self.event();
             self.located += 1;
+            located += 1;
             t += hi;
             x = self.ex.states();
             z0 = self.ex.event_indicators();
@@ -319,4 +329,44 @@ fn a_switch_met_exactly_on_its_boundary_is_taken_when_the_flow_crosses_it() {
     ex.update_discrete_states(&mut |e| events.push(*e)).unwrap();
     assert!(matches!(events[..], [Event::BrakeHeld { .. }, Event::BrakeSlips { forward: true, .. }]), "{events:?}");
     assert_eq!(ex.event_indicators()[0], f64::MIN_POSITIVE, "sliding away from w1 = 0, not stopped again");
+}
+
+#[test]
+fn a_solver_step_across_the_whole_pulse_window_still_crosses_an_indicator() {
+    // J1 slides from zero speed through the whole pulse window in about
+    // 7 ms (see the set). An importer's step of 10 ms spans it: the
+    // window's own form is positive at both ends of that step, the first
+    // edge's distance changes sign.
+    let (p, inputs) = sets::slip_through_the_pulse_window();
+    let mut me = Importer::new(p, inputs);
+    me.run(1.28275, 1e-4);
+    assert!(matches!(me.events[..], [.., Event::BrakeSlips { forward: false, .. }]), "test premise: the hold gives way at 1.2827 s: {:?}", me.events);
+    let (va, vb) = me.ex.powertrain().brake_window.expect("a pulse window");
+    let sliding_speed = |x: &X| -(x[2] + x[3]);
+    let window_form = |v: f64| (va - v).max(v - vb);
+    let (t0, x0) = (me.ex.time(), me.ex.states());
+    let z0 = me.ex.event_indicators();
+    let x1 = rk4(&mut me.ex, t0, &x0, 1e-2);
+    let z1 = me.indicators_at(t0 + 1e-2, &x1);
+    assert!(me.ex.powertrain().modes.brake_clipped && sliding_speed(&x0) < va && sliding_speed(&x1) > vb, "test premise: a step across the window");
+    assert!(window_form(sliding_speed(&x0)) > 0.0 && window_form(sliding_speed(&x1)) > 0.0, "test premise: the window's form misses it");
+    assert!(z0[1] > 0.0 && z1[1] < 0.0, "the pulse edge's indicator changes sign over the step: {} -> {}", z0[1], z1[1]);
+    // The importer's own locator finds the crossing at the edge, where the
+    // brake takes hold of J1 again.
+    me.ex.set_states(&x0).unwrap();
+    me.ex.set_time(t0).unwrap();
+    me.run_to_events(t0 + 1e-2, 1e-2, 1);
+    let v = sliding_speed(&me.ex.states());
+    assert!(!me.ex.powertrain().modes.brake_clipped && (v - va).abs() <= 1e-6 * va, "the brake acts from the edge on: v {v}, window {va} .. {vb}");
+    // On from there in small steps: the run agrees with the Co-Simulation
+    // engine's (without the edge, J1 ran away past the window, unbraked).
+    me.run(2.0, 1e-4);
+    let mut cs_events = Vec::new();
+    let cs = cs_run(p, inputs, 2.0, &mut cs_events);
+    let (a, b) = (me.ex.outputs(), cs.outputs());
+    for (name, u, w) in [("w1", a.w1, b.w1), ("w2", a.w2, b.w2)] {
+        assert!((u - w).abs() <= 1e-5 * vb, "final {name}: ME {u} CS {w}");
+    }
+    assert!((a.peak_spring_torque - b.peak_spring_torque).abs() <= 1e-6 * b.peak_spring_torque, "peak: ME {} CS {}", a.peak_spring_torque, b.peak_spring_torque);
+    assert_same_events(&me.events, &cs_events, 1e-5, "seed 249");
 }

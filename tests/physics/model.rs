@@ -5,6 +5,9 @@ use movable_bridge_powertrain::model::params::{BrakeLaw, Direction, DriveLaw, Lo
 use movable_bridge_powertrain::model::powertrain::{Powertrain, E_BRAKE, E_DAMPER, E_DRIVE, E_LOAD};
 use movable_bridge_powertrain::{Event, Inputs, Outputs, Simulation};
 
+#[path = "sets.rs"]
+mod sets;
+
 fn sim(p: Parameters, tol: f64) -> Simulation {
     Simulation::new(p, 0.0, Some(tol), Inputs::default()).expect("valid parameters")
 }
@@ -563,24 +566,7 @@ fn slip_ring_switches_are_located_on_their_bounds() {
 /// refused the edge as a switch the modes do not watch).
 #[test]
 fn a_sliding_speed_that_passes_through_the_pulse_window_is_seen() {
-    let mut p = Parameters {
-        load_case: LoadCase::BrakingAtFullSpeed,
-        direction: Direction::Closing,
-        drive: DriveLaw::External,
-        j1: 0.01049825265608851,
-        j2: 0.2540880858488549,
-        k: 0.6767303748526035,
-        c: 0.04967363174426129,
-        m1: 21.427805139600927,
-        m2: 9.53419075153054,
-        wn: 6.8210583091500965,
-        ..Parameters::default()
-    };
-    p.brake.mmax = 35.862164461162344;
-    p.brake.mhold = 16.77598058175828;
-    p.brake.c1 = 0.07346581869775173;
-    p.brake.c2 = 4.870257604659208;
-    let inputs = Inputs { drive_torque: -9.310843702712933, ..Inputs::default() };
+    let (p, inputs) = sets::slip_through_the_pulse_window();
     let window = Powertrain::new(&p, Default::default()).unwrap().0.brake_window.expect("a pulse window");
     let run = |tol: f64| {
         let mut s = Simulation::new(p, 0.0, Some(tol), inputs).unwrap();
