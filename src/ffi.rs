@@ -308,9 +308,6 @@ pub(crate) unsafe fn state_size(c: *mut c_void, f: impl Call, state: *mut c_void
         let Some(b) = (unsafe { state_box(state) }) else {
             return inst.error("FMUstate is NULL or not a state of this FMU");
         };
-        if b.run.exchange.is_some() {
-            return inst.not_serializable();
-        }
         // SAFETY: by the contract `size` is NULL or writable.
         let Some(out) = (unsafe { out_value(size) }) else { return null_argument(inst, "size", 1) };
         *out = fmu_state::serialize(&b.run, inst.standard).len();
@@ -328,9 +325,6 @@ pub(crate) unsafe fn serialize_state(c: *mut c_void, f: impl Call, state: *mut c
         let Some(b) = (unsafe { state_box(state) }) else {
             return inst.error("FMUstate is NULL or not a state of this FMU");
         };
-        if b.run.exchange.is_some() {
-            return inst.not_serializable();
-        }
         let bytes = fmu_state::serialize(&b.run, inst.standard);
         if size < bytes.len() {
             return inst.error(format!("size = {size} is too small: the state needs {} bytes ({size_call})", bytes.len()));

@@ -148,12 +148,6 @@ impl Instance {
         Status::Ok
     }
 
-    /// A Model Exchange state can be got and set, not serialized
-    /// (canSerializeFMUstate = false in the ModelExchange element).
-    pub(crate) fn not_serializable(&self) -> Status {
-        self.error("a Model Exchange FMU state cannot be serialized (canSerializeFMUstate = false for Model Exchange); get and set it instead")
-    }
-
     pub(crate) fn enter_event_mode(&mut self) -> Status {
         self.run.state = Phase::EventMode;
         Status::Ok

@@ -2,11 +2,12 @@
 //! their byte format (fmi2SerializeFMUstate, fmi3SerializeFMUState), and
 //! which states an instance accepts.
 //!
-//! The byte format wraps `Simulation::serialize` (which has its own tag,
-//! version and length, and refuses other parameters) with the FMI-side state
-//! the simulation does not know: the state-machine state, the parameters and
-//! inputs as set through FMI (a state may be taken before any simulation
-//! exists), the experiment set-up, the time and the terminated flag.
+//! The byte format wraps `Simulation::serialize` (Co-Simulation) or
+//! `Exchange::serialize` (Model Exchange), each with its own tag, version and
+//! length, each refusing other parameters, with the FMI-side state the run
+//! does not know: the state-machine state, the parameters and inputs as set
+//! through FMI (a state may be taken before any run exists), the experiment
+//! set-up, the time and the terminated flag.
 //!
 //! Layout, little-endian:
 //!
@@ -21,7 +22,8 @@
 //! | 1 + 8, 8, 1 + 8 | tolerance (flag, value), start time, stop time (flag, value) |
 //! | 8 | time |
 //! | 1 | terminated |
-//! | 1 (+ 8 + n) | simulation present (its length and bytes) |
+//! | 1 (+ 8 + n) | Co-Simulation run present (its length and bytes) |
+//! | 1 (+ 8 + n) | Model Exchange run present (its length and bytes) |
 //! | 8 | FNV-1a 64 checksum of everything before |
 //!
 //! Decoding trusts nothing: every length, tag, enumeration index, Boolean
@@ -34,7 +36,7 @@ use super::value::{Kind, Value};
 use super::variables::{read_settable, settable, write};
 use super::Standard;
 use crate::model::params::Parameters;
-use crate::simulation::{Inputs, Simulation};
+use crate::simulation::{Exchange, Inputs, Simulation};
 
 /// The magic and the identity of the FMU a state belongs to: a state of the
 /// FMI 2.0 FMU is foreign to the FMI 3.0 one and the reverse.
@@ -45,7 +47,8 @@ fn identity(standard: Standard) -> ([u8; 8], &'static [u8]) {
     }
 }
 
-const VERSION: u32 = 1;
+/// 2: the Model Exchange run.
+const VERSION: u32 = 2;
 const TAG_REAL: u8 = 1;
 const TAG_INTEGER: u8 = 2;
 const TAG_BOOLEAN: u8 = 3;
@@ -111,21 +114,31 @@ pub(crate) fn serialize(run: &Session, standard: Standard) -> Vec<u8> {
     out.extend_from_slice(&e.stop_time.unwrap_or(0.0).to_le_bytes());
     out.extend_from_slice(&run.time.to_le_bytes());
     out.push(u8::from(run.terminated));
-    match &run.sim {
-        None => out.push(0),
-        Some(sim) => {
-            out.push(1);
-            let mut bytes = Vec::new();
-            sim.serialize(&mut bytes);
-            out.extend_from_slice(&(bytes.len() as u64).to_le_bytes());
-            out.extend_from_slice(&bytes);
-        }
-    }
+    put_run(&mut out, run.sim.as_ref().map(|sim| bytes_of(|b| sim.serialize(b))));
+    put_run(&mut out, run.exchange.as_ref().map(|ex| bytes_of(|b| ex.serialize(b))));
     let total = (out.len() + 8) as u64;
     out[12..20].copy_from_slice(&total.to_le_bytes());
     let sum = fnv1a(&out);
     out.extend_from_slice(&sum.to_le_bytes());
     out
+}
+
+fn bytes_of(write: impl FnOnce(&mut Vec<u8>)) -> Vec<u8> {
+    let mut bytes = Vec::new();
+    write(&mut bytes);
+    bytes
+}
+
+/// A run's bytes behind a presence flag and their length.
+fn put_run(out: &mut Vec<u8>, bytes: Option<Vec<u8>>) {
+    match bytes {
+        None => out.push(0),
+        Some(bytes) => {
+            out.push(1);
+            out.extend_from_slice(&(bytes.len() as u64).to_le_bytes());
+            out.extend_from_slice(&bytes);
+        }
+    }
 }
 
 struct ByteReader<'a> {
@@ -164,6 +177,14 @@ impl<'a> ByteReader<'a> {
     }
     fn u64(&mut self, what: &str) -> Result<u64, String> {
         Ok(u64::from_le_bytes(self.array(what)?))
+    }
+    /// A run's bytes behind their flag and length ([`put_run`]).
+    fn run(&mut self, what: &str) -> Result<Option<&'a [u8]>, String> {
+        if !self.flag(&format!("{what} flag"))? {
+            return Ok(None);
+        }
+        let len = usize::try_from(self.u64(&format!("{what} length"))?).map_err(|_| format!("{what}: length too large"))?;
+        self.take(len, what).map(Some)
     }
     fn finite(&mut self, what: &str) -> Result<f64, String> {
         let x = f64::from_le_bytes(self.array(what)?);
@@ -206,8 +227,17 @@ pub(crate) fn deserialize(bytes: &[u8], standard: Standard) -> Result<Session, S
     let code = r.u8("the state")?;
     let state = Phase::from_code(code)
         .filter(|s| {
-            matches!(s, Phase::Instantiated | Phase::InitializationMode | Phase::StepComplete | Phase::StepFailed | Phase::Terminated | Phase::Error)
-                || (*s == Phase::EventMode && standard == Standard::Fmi3)
+            matches!(
+                s,
+                Phase::Instantiated
+                    | Phase::InitializationMode
+                    | Phase::StepComplete
+                    | Phase::StepFailed
+                    | Phase::EventMode
+                    | Phase::ContinuousTimeMode
+                    | Phase::Terminated
+                    | Phase::Error
+            )
         })
         .ok_or_else(|| format!("state code {code} cannot be restored"))?;
 
@@ -263,26 +293,47 @@ pub(crate) fn deserialize(bytes: &[u8], standard: Standard) -> Result<Session, S
     };
     let time = r.finite("the time")?;
     let terminated = r.flag("the terminated flag")?;
-    let sim = if r.flag("the simulation flag")? {
-        let len = usize::try_from(r.u64("the simulation length")?).map_err(|_| "simulation length too large".to_string())?;
-        let sim_bytes = r.take(len, "the simulation")?;
-        let sim = Simulation::deserialize(sim_bytes, &params).map_err(|e| format!("simulation state refused: {e}"))?;
-        if (sim.time() - time).abs() > TIME_TOLERANCE * time.abs().max(1.0) {
-            return Err(format!("the simulation is at t = {} but the FMU at t = {time}", sim.time()));
+    let at_time = |t: f64, what: &str| {
+        if (t - time).abs() > TIME_TOLERANCE * time.abs().max(1.0) {
+            return Err(format!("the {what} is at t = {t} but the FMU at t = {time}"));
         }
-        Some(sim)
-    } else {
-        None
+        Ok(())
     };
-    let needs_sim = matches!(state, Phase::StepComplete | Phase::StepFailed | Phase::Terminated | Phase::EventMode);
-    let forbids_sim = matches!(state, Phase::Instantiated | Phase::InitializationMode);
-    if (needs_sim && sim.is_none()) || (forbids_sim && sim.is_some()) {
-        return Err(format!("state {} and the presence of a simulation disagree", state.name()));
+    let sim = match r.run("the simulation")? {
+        None => None,
+        Some(bytes) => {
+            let sim = Simulation::deserialize(bytes, &params).map_err(|e| format!("simulation state refused: {e}"))?;
+            at_time(sim.time(), "simulation")?;
+            Some(sim)
+        }
+    };
+    let exchange = match r.run("the Model Exchange run")? {
+        None => None,
+        Some(bytes) => {
+            let ex = Exchange::deserialize(bytes, &params).map_err(|e| format!("Model Exchange state refused: {e}"))?;
+            at_time(ex.time(), "Model Exchange run")?;
+            Some(ex)
+        }
+    };
+    // Which run a state needs: Co-Simulation's from a step on, Model
+    // Exchange's in its own modes; none before initialization ends. The
+    // terminated and error states may hold either.
+    let a_run = sim.is_some() as u8 + exchange.is_some() as u8;
+    let fits = match state {
+        Phase::Instantiated | Phase::InitializationMode => a_run == 0,
+        Phase::StepComplete | Phase::StepFailed => sim.is_some() && exchange.is_none(),
+        Phase::ContinuousTimeMode => exchange.is_some() && sim.is_none(),
+        Phase::EventMode => a_run == 1 && (exchange.is_some() || standard == Standard::Fmi3),
+        Phase::Terminated => a_run == 1,
+        _ => a_run <= 1,
+    };
+    if !fits {
+        return Err(format!("state {} and the runs it holds disagree", state.name()));
     }
     if r.pos != bytes.len() - 8 {
         return Err("unexpected bytes before the checksum".into());
     }
-    Ok(Session { state, params, inputs, experiment, time, sim, exchange: None, terminated })
+    Ok(Session { state, params, inputs, experiment, time, sim, exchange, terminated })
 }
 
 
@@ -292,7 +343,9 @@ impl Instance {
     /// first parameter that differs. (Before, restoring a complete state,
     /// parameters included, is what restoring means.)
     pub(crate) fn foreign_parameters(&self, state: &Session) -> Option<String> {
-        self.run.sim.as_ref()?;
+        if self.run.sim.is_none() && self.run.exchange.is_none() {
+            return None;
+        }
         let (mine, theirs) = (self.run.params.named_values(), state.params.named_values());
         let (name, here, there) = mine.iter().zip(theirs.iter()).find_map(|(&(name, a), &(_, b))| {
             (a.to_bits() != b.to_bits()).then_some((name, a, b))
@@ -303,9 +356,22 @@ impl Instance {
         ))
     }
 
-    /// Restores `state` unless it belongs to another parameter set.
+    /// A state of the other interface: a Co-Simulation run cannot go on in
+    /// an instance for Model Exchange, nor the reverse.
+    fn foreign_interface(&self, state: &Session) -> Option<String> {
+        let (mine, theirs) = if self.model_exchange { ("Model Exchange", "Co-Simulation") } else { ("Co-Simulation", "Model Exchange") };
+        let foreign = if self.model_exchange { state.sim.is_some() } else { state.exchange.is_some() };
+        foreign.then(|| format!("the state holds a {theirs} run, this instance was instantiated for {mine}"))
+    }
+
+    /// Why `state` cannot be restored here: another interface or parameter set.
+    fn refusal(&self, state: &Session) -> Option<String> {
+        self.foreign_interface(state).or_else(|| self.foreign_parameters(state))
+    }
+
+    /// Restores `state` unless it belongs to another interface or parameter set.
     pub(crate) fn set_state(&mut self, state: &Session) -> super::logging::Status {
-        match self.foreign_parameters(state) {
+        match self.refusal(state) {
             Some(why) => self.error(why),
             None => {
                 self.restore(state);
@@ -317,7 +383,7 @@ impl Instance {
     /// The state in `bytes`, checked for this FMU and this instance.
     pub(crate) fn deserialize_state(&self, bytes: &[u8]) -> Result<Session, super::logging::Status> {
         let run = deserialize(bytes, self.standard).map_err(|e| self.error(format!("state refused: {e}")))?;
-        match self.foreign_parameters(&run) {
+        match self.refusal(&run) {
             Some(why) => Err(self.error(why)),
             None => Ok(run),
         }
@@ -385,8 +451,8 @@ mod tests {
         b[0] = b'X';
         assert!(err(&b).contains("magic"));
         let mut b = bytes.clone();
-        b[8..12].copy_from_slice(&2u32.to_le_bytes());
-        assert!(err(&reseal(b)).contains("version 2"));
+        b[8..12].copy_from_slice(&(VERSION - 1).to_le_bytes());
+        assert!(err(&reseal(b)).contains(&format!("version {}, this FMU reads version {VERSION}", VERSION - 1)));
         assert!(err(&bytes[..bytes.len() - 1]).contains("header says"));
         let mut longer = bytes.clone();
         longer.push(0);
@@ -493,5 +559,64 @@ mod with_simulation {
         run.params.k = 3.0;
         let e = deserialize_2(&serialize_2(&run)).unwrap_err();
         assert!(e.contains("simulation state refused") && e.contains("parameter k"), "{e}");
+    }
+}
+
+#[cfg(test)]
+mod with_exchange {
+    use super::*;
+
+    /// A Model Exchange session 0.4 s into the default braking run, its
+    /// brake sliding, in Continuous-Time Mode as the importer left it.
+    fn running() -> Session {
+        let mut run = Session::start();
+        run.params.load_case = crate::LoadCase::BrakingAtFullSpeed;
+        let mut ex = Exchange::new(run.params, 0.0, run.inputs, &mut |_| {}).unwrap();
+        for _ in 0..4000 {
+            let (x, d) = (ex.states(), ex.derivatives());
+            ex.set_time(ex.time() + 1e-4).unwrap();
+            ex.set_states(&std::array::from_fn(|i| x[i] + 1e-4 * d[i])).unwrap();
+            while ex.update_discrete_states(&mut |_| {}).unwrap().needs_more {}
+        }
+        run.time = ex.time();
+        run.exchange = Some(ex);
+        run.state = Phase::ContinuousTimeMode;
+        run
+    }
+
+    #[test]
+    fn a_model_exchange_state_round_trips_and_refuses_every_flipped_bit() {
+        let run = running();
+        let bytes = serialize(&run, Standard::Fmi2);
+        let back = deserialize(&bytes, Standard::Fmi2).unwrap();
+        assert_eq!(back.state, Phase::ContinuousTimeMode);
+        let (a, b) = (run.exchange.unwrap(), back.exchange.unwrap());
+        assert_eq!((a.states(), a.derivatives(), a.event_indicators()), (b.states(), b.derivatives(), b.event_indicators()));
+        assert_eq!(a.outputs(), b.outputs());
+        for i in 0..bytes.len() {
+            let mut b = bytes.clone();
+            b[i] ^= 1 << (i % 8);
+            assert!(deserialize(&b, Standard::Fmi2).is_err(), "byte {i}");
+        }
+        assert!(deserialize(&serialize(&back_with(Phase::EventMode), Standard::Fmi3), Standard::Fmi3).is_ok());
+    }
+
+    fn back_with(state: Phase) -> Session {
+        Session { state, ..running() }
+    }
+
+    #[test]
+    fn the_state_machine_state_and_the_run_must_agree() {
+        let disagree = |run: &Session| deserialize(&serialize(run, Standard::Fmi2), Standard::Fmi2).unwrap_err();
+        assert!(disagree(&back_with(Phase::StepComplete)).contains("disagree"), "a Model Exchange run in a step");
+        assert!(disagree(&Session { exchange: None, ..back_with(Phase::ContinuousTimeMode) }).contains("disagree"));
+        let mut both = running();
+        both.sim = Some(Simulation::new(both.params, both.time, None, both.inputs).unwrap());
+        assert!(disagree(&both).contains("disagree"), "both runs at once");
+        // The run's own bytes are checked behind the FMU state's checksum.
+        let mut other = running();
+        other.params.k = 3.0;
+        let e = disagree(&other);
+        assert!(e.contains("Model Exchange state refused") && e.contains("parameter k"), "{e}");
     }
 }

@@ -201,6 +201,16 @@ impl SwitchSet {
     pub fn iter(&self) -> impl Iterator<Item = Switch> + '_ {
         self.items[..self.len].iter().flatten().copied()
     }
+    /// The set with `by` in the place of `s` (a clipped brake's window by
+    /// one of its edges).
+    pub fn with_replaced(mut self, s: Switch, by: Switch) -> SwitchSet {
+        for x in self.items[..self.len].iter_mut().flatten() {
+            if *x == s {
+                *x = by;
+            }
+        }
+        self
+    }
 }
 
 /// A change of the slip-ring motor's branch, for the run's log.

@@ -27,7 +27,7 @@ pub const STATE_COUNT: usize = 4;
 /// The continuous states, in the order of the state vector.
 pub const STATE_NAMES: [&str; STATE_COUNT] = ["twist", "phi2", "twistRate", "w2"];
 /// Where each exchanged state lives in the powertrain's state.
-const STATE_INDEX: [usize; STATE_COUNT] = [THETA, PHI2, DTHETA, W2];
+pub(super) const STATE_INDEX: [usize; STATE_COUNT] = [THETA, PHI2, DTHETA, W2];
 
 /// Number of event indicators (fixed, whatever the parameters and modes).
 pub const INDICATOR_COUNT: usize = 9;
@@ -135,24 +135,24 @@ pub struct EventUpdate {
 /// The Model Exchange run. Plain data: `clone()` is a complete snapshot.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Exchange {
-    pt: Powertrain,
-    t: f64,
+    pub(super) pt: Powertrain,
+    pub(super) t: f64,
     /// The powertrain's state; the work integrals stay zero.
-    y: State,
+    pub(super) y: State,
     /// The switches of the current modes, as the indicators show them for
     /// the whole mode: fixed where the modes were entered
     /// (`Powertrain::switches_entered_at`), renewed at every mode change.
-    watched: SwitchSet,
-    inputs: Inputs,
-    nominals: [f64; STATE_COUNT],
+    pub(super) watched: SwitchSet,
+    pub(super) inputs: Inputs,
+    pub(super) nominals: [f64; STATE_COUNT],
     /// How far ahead a switch on its boundary is probed [s] (see `due_on_boundary`).
-    probe_time: f64,
-    peak: f64,
-    peak_time: f64,
-    impact_energy: f64,
+    pub(super) probe_time: f64,
+    pub(super) peak: f64,
+    pub(super) peak_time: f64,
+    pub(super) impact_energy: f64,
     /// Event iterations in a row that changed a mode without the time moving.
-    stalled: u32,
-    last_switch_time: f64,
+    pub(super) stalled: u32,
+    pub(super) last_switch_time: f64,
 }
 
 impl Exchange {
@@ -164,10 +164,24 @@ impl Exchange {
         inputs: Inputs,
         on_event: &mut dyn FnMut(&Event),
     ) -> Result<Self, ParamError> {
+        let mut run = Self::at_start(params, start_time, inputs)?;
+        if params.load_case == LoadCase::BrakingAtFullSpeed || inputs.emergency_stop {
+            run.pt.apply_emergency_stop(&run.y);
+            run.watched = run.pt.switches_entered_at(&run.y);
+            on_event(&Event::EmergencyStop { t: start_time });
+        }
+        run.settle(on_event);
+        Ok(run)
+    }
+
+    /// The load case's initial state and modes at `start_time`, before
+    /// anything has happened (the emergency stop and the settling are
+    /// `new`'s); what a restored run starts from too.
+    pub(super) fn at_start(params: Parameters, start_time: f64, inputs: Inputs) -> Result<Self, ParamError> {
         let loads = Loads { drive_torque: inputs.drive_torque, load_torque: inputs.load_torque };
         let (pt, y) = Powertrain::new(&params, loads)?;
         let scale = state_scale(&params);
-        let mut run = Exchange {
+        Ok(Exchange {
             pt,
             t: start_time,
             y,
@@ -180,14 +194,7 @@ impl Exchange {
             impact_energy: 0.0,
             stalled: 0,
             last_switch_time: f64::NAN,
-        };
-        if params.load_case == LoadCase::BrakingAtFullSpeed || inputs.emergency_stop {
-            run.pt.apply_emergency_stop(&run.y);
-            run.watched = run.pt.switches_entered_at(&run.y);
-            on_event(&Event::EmergencyStop { t: start_time });
-        }
-        run.settle(on_event);
-        Ok(run)
+        })
     }
 
     pub fn params(&self) -> &Parameters {

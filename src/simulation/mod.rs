@@ -13,6 +13,7 @@ mod cycles;
 mod engine;
 mod error_scale;
 pub mod exchange;
+mod exchange_snapshot;
 mod queue;
 mod snapshot;
 pub mod types;

@@ -59,6 +59,17 @@ fn switch_code(s: Switch) -> f64 {
         Switch::PulseStartsFalling => 10.0,
     }
 }
+/// An optional switch as one word: 0 for none, else 1 + its code.
+pub(super) fn write_optional_switch(w: &mut WordWriter, s: Option<Switch>) {
+    w.f(s.map_or(0.0, |p| 1.0 + switch_code(p)));
+}
+/// The switch that [`write_optional_switch`] wrote.
+pub(super) fn read_optional_switch(r: &mut WordReader, what: &'static str) -> Result<Option<Switch>, StateError> {
+    Ok(match r.count(SWITCHES.len() as f64, what)? {
+        0 => None,
+        i => Some(SWITCHES[i as usize - 1]),
+    })
+}
 fn brake_code(m: BrakeMode) -> f64 {
     match m {
         BrakeMode::Released => 0.0,
@@ -78,10 +89,10 @@ fn branch_change_code(c: BranchChange) -> f64 {
 
 pub(super) struct WordWriter<'a>(&'a mut Vec<u8>);
 impl WordWriter<'_> {
-    fn f(&mut self, x: f64) {
+    pub(super) fn f(&mut self, x: f64) {
         self.0.extend_from_slice(&x.to_le_bytes());
     }
-    fn b(&mut self, x: bool) {
+    pub(super) fn b(&mut self, x: bool) {
         self.f(if x { 1.0 } else { 0.0 })
     }
     fn v(&mut self, v: &State) {
@@ -93,17 +104,23 @@ pub(super) struct WordReader<'a> {
     words: std::slice::ChunksExact<'a, u8>,
 }
 impl WordReader<'_> {
-    fn f(&mut self) -> Result<f64, StateError> {
+    /// All words read: anything left over is corrupt.
+    pub(super) fn finish(mut self) -> Result<(), StateError> {
+        if self.words.next().is_some() { Err(StateError::Corrupt { what: "trailing data" }) } else { Ok(()) }
+    }
+}
+impl WordReader<'_> {
+    pub(super) fn f(&mut self) -> Result<f64, StateError> {
         let c = self.words.next().ok_or(StateError::Corrupt { what: "data ends early" })?;
         let mut b = [0u8; 8];
         b.copy_from_slice(c);
         Ok(f64::from_le_bytes(b))
     }
-    fn finite(&mut self, what: &'static str) -> Result<f64, StateError> {
+    pub(super) fn finite(&mut self, what: &'static str) -> Result<f64, StateError> {
         let x = self.f()?;
         if x.is_finite() { Ok(x) } else { Err(StateError::Corrupt { what }) }
     }
-    fn b(&mut self, what: &'static str) -> Result<bool, StateError> {
+    pub(super) fn b(&mut self, what: &'static str) -> Result<bool, StateError> {
         let x = self.f()?;
         if x == 0.0 {
             Ok(false)
@@ -114,13 +131,13 @@ impl WordReader<'_> {
         }
     }
     /// A finite value >= 0.
-    fn magnitude(&mut self, what: &'static str) -> Result<f64, StateError> {
+    pub(super) fn magnitude(&mut self, what: &'static str) -> Result<f64, StateError> {
         match self.finite(what)? {
             m if m >= 0.0 => Ok(m),
             _ => Err(StateError::Corrupt { what }),
         }
     }
-    fn count(&mut self, max: f64, what: &'static str) -> Result<u64, StateError> {
+    pub(super) fn count(&mut self, max: f64, what: &'static str) -> Result<u64, StateError> {
         let x = self.f()?;
         if x >= 0.0 && x <= max && x.fract() == 0.0 { Ok(x as u64) } else { Err(StateError::Corrupt { what }) }
     }
@@ -161,15 +178,27 @@ where
     v.len()
 }
 
+/// Starts a state of the kind `tag` in format `version`: the header, its
+/// length patched by [`end_state`] once the words are written.
+pub(super) fn begin_state<'a>(out: &'a mut Vec<u8>, tag: &[u8; 4], version: u32) -> (usize, WordWriter<'a>) {
+    let start = out.len();
+    out.extend_from_slice(tag);
+    out.extend_from_slice(&version.to_le_bytes());
+    out.extend_from_slice(&0u64.to_le_bytes());
+    (start, WordWriter(out))
+}
+
+/// Patches the total length of the state that [`begin_state`] started at `start`.
+pub(super) fn end_state(out: &mut [u8], start: usize) {
+    let len = (out.len() - start) as u64;
+    out[start + 8..start + 16].copy_from_slice(&len.to_le_bytes());
+}
+
 pub(super) fn write<E: ExplicitPair<N>>(s: &Integration<Switched<E>>, out: &mut Vec<u8>)
 where
     E::Dense: Persist + Default,
 {
-    let start = out.len();
-    out.extend_from_slice(TAG);
-    out.extend_from_slice(&VERSION.to_le_bytes());
-    out.extend_from_slice(&0u64.to_le_bytes());
-    let mut w = WordWriter(out);
+    let (start, mut w) = begin_state(out, TAG, VERSION);
     for (_, v) in s.params.named_values() {
         w.f(v);
     }
@@ -185,31 +214,18 @@ where
     }
     w.f(s.t);
     w.v(&s.y);
-    w.b(s.inputs.emergency_stop);
-    w.f(s.inputs.drive_torque);
-    w.f(s.inputs.load_torque);
+    write_inputs(&mut w, &s.inputs);
     w.f(s.peak);
     w.f(s.peak_time);
     w.f(s.impact_energy);
-    let m = &s.pt.modes;
-    w.b(m.emergency_stop);
-    w.f(brake_code(m.brake));
-    w.b(m.brake_clipped);
-    w.b(m.deck == DeckMode::OnSupports);
-    let (kind, n) = match m.drive_branch {
-        SlipRingBranch::Standstill => (0.0, 0.0),
-        SlipRingBranch::Sawtooth(n) => (1.0, n as f64),
-        SlipRingBranch::Natural => (2.0, 0.0),
-    };
-    w.f(kind);
-    w.f(n);
+    write_modes(&mut w, &s.pt.modes);
     s.stepper.save(&mut w);
     w.b(s.seg_live);
     if s.seg_live {
         let seg = &s.seg;
         seg.dense.save(&mut w);
         w.f(seg.end);
-        w.f(seg.pending.map_or(0.0, |p| 1.0 + switch_code(p)));
+        write_optional_switch(&mut w, seg.pending);
         w.f(seg.n_candidates as f64);
         // The extrema found; the rest of the array (an earlier step's) as zeros.
         for (i, (t, v)) in seg.candidates.into_iter().enumerate() {
@@ -227,8 +243,64 @@ where
         w.f(t);
         w.f(value);
     }
-    let len = (out.len() - start) as u64;
-    out[start + 8..start + 16].copy_from_slice(&len.to_le_bytes());
+    end_state(out, start);
+}
+
+/// The inputs, three words.
+pub(super) fn write_inputs(w: &mut WordWriter, inputs: &Inputs) {
+    w.b(inputs.emergency_stop);
+    w.f(inputs.drive_torque);
+    w.f(inputs.load_torque);
+}
+
+/// The inputs that [`write_inputs`] wrote.
+pub(super) fn read_inputs(r: &mut WordReader) -> Result<Inputs, StateError> {
+    Ok(Inputs { emergency_stop: r.b("emergencyStop")?, drive_torque: r.finite("driveTorque")?, load_torque: r.finite("loadTorque")? })
+}
+
+/// The modes, six words.
+pub(super) fn write_modes(w: &mut WordWriter, m: &Modes) {
+    w.b(m.emergency_stop);
+    w.f(brake_code(m.brake));
+    w.b(m.brake_clipped);
+    w.b(m.deck == DeckMode::OnSupports);
+    let (kind, n) = match m.drive_branch {
+        SlipRingBranch::Standstill => (0.0, 0.0),
+        SlipRingBranch::Sawtooth(n) => (1.0, n as f64),
+        SlipRingBranch::Natural => (2.0, 0.0),
+    };
+    w.f(kind);
+    w.f(n);
+}
+
+/// The modes that [`write_modes`] wrote, checked against each other and
+/// against what `pt`'s parameters allow; the state is checked by the caller.
+pub(super) fn read_modes(r: &mut WordReader, pt: &Powertrain) -> Result<Modes, StateError> {
+    let emergency_stop = r.b("emergency stop latch")?;
+    let brake = BRAKE_MODES[r.count(3.0, "brake mode")? as usize];
+    let brake_clipped = r.b("brake clipping")?;
+    let deck = if r.b("deck mode")? { DeckMode::OnSupports } else { DeckMode::Free };
+    let kind = r.count(2.0, "drive branch")?;
+    let n = r.finite("drive branch")?;
+    if n.fract() != 0.0 || n < 0.0 || n > pt.drive.ring.last_tooth() as f64 {
+        return Err(StateError::Corrupt { what: "drive branch" });
+    }
+    let drive_branch = match kind {
+        0 => SlipRingBranch::Standstill,
+        1 => SlipRingBranch::Sawtooth(n as i32),
+        _ => SlipRingBranch::Natural,
+    };
+    if deck == DeckMode::OnSupports && !pt.has_supports {
+        return Err(StateError::Corrupt { what: "deck on supports that this load case does not have" });
+    }
+    if (brake != BrakeMode::Released) != emergency_stop {
+        return Err(StateError::Corrupt { what: "brake applied without an emergency stop, or the reverse" });
+    }
+    let sliding = matches!(brake, BrakeMode::Forward | BrakeMode::Backward);
+    if brake_clipped && !(sliding && pt.brake.law == crate::BrakeLaw::Smoothed) {
+        return Err(StateError::Corrupt { what: "brake clipping without a sliding smoothed brake" });
+    }
+    Ok(Modes { emergency_stop, brake, brake_clipped, deck, drive_branch })
 }
 
 fn encode_event(e: &Event) -> (f64, f64, f64) {
@@ -280,11 +352,7 @@ fn decode_event(r: &mut WordReader) -> Result<Event, StateError> {
 /// which with it decides the local error target.
 pub(super) fn peek_setup(bytes: &[u8], expected: &Parameters) -> Result<(f64, Option<f64>), StateError> {
     let mut r = header(bytes)?;
-    for (name, value) in expected.named_values() {
-        if r.f()?.to_bits() != value.to_bits() {
-            return Err(StateError::ParameterMismatch { name });
-        }
-    }
+    read_parameters(&mut r, expected)?;
     let rel = r.finite("tolerance")?;
     if !(Simulation::TOLERANCE_RANGE.0..=Simulation::TOLERANCE_RANGE.1).contains(&rel) {
         return Err(StateError::Corrupt { what: "tolerance" });
@@ -297,8 +365,25 @@ pub(super) fn peek_setup(bytes: &[u8], expected: &Parameters) -> Result<(f64, Op
     Ok((rel, declared.then_some(length)))
 }
 
+/// The parameters, one word each in `named_values` order, which must be
+/// `expected`'s to the bit: a state of another set is no continuation.
+pub(super) fn read_parameters(r: &mut WordReader, expected: &Parameters) -> Result<(), StateError> {
+    for (name, value) in expected.named_values() {
+        if r.f()?.to_bits() != value.to_bits() {
+            return Err(StateError::ParameterMismatch { name });
+        }
+    }
+    Ok(())
+}
+
 fn header(bytes: &[u8]) -> Result<WordReader<'_>, StateError> {
-    if bytes.len() < HEADER || &bytes[..4] != TAG {
+    header_of(bytes, TAG, VERSION)
+}
+
+/// The words of a state of the kind `tag` in format `version`, after its header.
+pub(super) fn header_of<'a>(bytes: &'a [u8], tag: &[u8; 4], version: u32) -> Result<WordReader<'a>, StateError> {
+    let expected_version = version;
+    if bytes.len() < HEADER || &bytes[..4] != tag {
         return Err(StateError::BadTag);
     }
     let word = |i: usize| {
@@ -307,8 +392,8 @@ fn header(bytes: &[u8]) -> Result<WordReader<'_>, StateError> {
         u64::from_le_bytes(b)
     };
     let version = (word(4) & 0xffff_ffff) as u32;
-    if version != VERSION {
-        return Err(StateError::BadVersion { found: version, expected: VERSION });
+    if version != expected_version {
+        return Err(StateError::BadVersion { found: version, expected: expected_version });
     }
     let len = word(8);
     if len != bytes.len() as u64 {
@@ -347,34 +432,11 @@ where
     ]);
     let t = r.finite("time")?;
     let y = r.v("state")?;
-    let inputs = Inputs {
-        emergency_stop: r.b("emergencyStop")?,
-        drive_torque: r.finite("driveTorque")?,
-        load_torque: r.finite("loadTorque")?,
-    };
+    let inputs = read_inputs(&mut r)?;
     let peak = r.finite("peakSpringTorque")?;
     let peak_time = r.finite("peakTime")?;
     let impact_energy = r.finite("impact energy")?;
-    let emergency_stop = r.b("emergency stop latch")?;
-    let brake = BRAKE_MODES[r.count(3.0, "brake mode")? as usize];
-    let brake_clipped = r.b("brake clipping")?;
-    let deck = if r.b("deck mode")? { DeckMode::OnSupports } else { DeckMode::Free };
-    let kind = r.count(2.0, "drive branch")?;
-    let n = r.finite("drive branch")?;
-    if n.fract() != 0.0 || n < 0.0 || n > run.pt.drive.ring.last_tooth() as f64 {
-        return Err(StateError::Corrupt { what: "drive branch" });
-    }
-    let drive_branch = match kind {
-        0 => SlipRingBranch::Standstill,
-        1 => SlipRingBranch::Sawtooth(n as i32),
-        _ => SlipRingBranch::Natural,
-    };
-    if deck == DeckMode::OnSupports && !run.pt.has_supports {
-        return Err(StateError::Corrupt { what: "deck on supports that this load case does not have" });
-    }
-    if (brake != BrakeMode::Released) != emergency_stop {
-        return Err(StateError::Corrupt { what: "brake applied without an emergency stop, or the reverse" });
-    }
+    let modes = read_modes(&mut r, &run.pt)?;
     // The weights the run stepped with: they follow the magnitudes reached,
     // and the target the holds so far set.
     let tol = reached.tolerance(&run.scale, run.local_target_for(&cycles, run.tol));
@@ -388,10 +450,7 @@ where
         let mut dense = crate::solver::SwitchingDense::Explicit(E::Dense::default());
         dense.restore(&mut r).map_err(corrupt)?;
         let end = r.finite("step end")?;
-        let pending = match r.count(SWITCHES.len() as f64, "pending event")? {
-            0 => None,
-            i => Some(SWITCHES[i as usize - 1]),
-        };
+        let pending = read_optional_switch(&mut r, "pending event")?;
         let n_candidates = r.count(MAX_CANDIDATES as f64, "extrema count")? as usize;
         let mut candidates = [(0.0, 0.0); MAX_CANDIDATES];
         for c in candidates.iter_mut() {
@@ -414,10 +473,7 @@ where
     for _ in 0..n_queued {
         queued.push(decode_event(&mut r)?);
     }
-    if r.words.next().is_some() {
-        return Err(StateError::Corrupt { what: "trailing data" });
-    }
-    let modes = Modes { emergency_stop, brake, brake_clipped, deck, drive_branch };
+    r.finish()?;
     check_consistency(run, &modes, t, &y, peak, peak_time, &stepper, seg.as_ref())?;
     // Everything read and checked: only now touch the run.
     run.t = t;
@@ -466,10 +522,6 @@ fn check_consistency<S: Stepper<N>>(
     }
     if modes.deck == DeckMode::OnSupports && (y[W2] != 0.0 || y[PHI2] != 0.0) {
         return bad("deck on its supports while it moves");
-    }
-    let sliding = matches!(modes.brake, BrakeMode::Forward | BrakeMode::Backward);
-    if modes.brake_clipped && !(sliding && pt.brake.law == crate::BrakeLaw::Smoothed) {
-        return bad("brake clipping without a sliding smoothed brake");
     }
     // Every switching function of the restored modes must hold (to rounding).
     for sw in pt.switches().iter() {

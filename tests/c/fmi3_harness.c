@@ -445,6 +445,7 @@ static void me_life_cycle(const char *instance_name, bool printing) {
         OK(fmi.EnterEventMode(c));
         update_discrete_states(c);
         OK(fmi.EnterContinuousTimeMode(c));
+        exercise_states(c, t); /* a Model Exchange state: got, serialized, restored */
         OK(fmi.GetContinuousStates(c, x, nx));
         OK(fmi.GetEventIndicators(c, z0, nz));
     }

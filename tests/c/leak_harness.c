@@ -12,7 +12,7 @@
  * unknown value references, NULL arguments, corrupt serialized states,
  * a wrong GUID, bad step sizes), and as many Model Exchange life cycles
  * (an explicit-Euler importer with event handling, an emergency stop at an
- * event, FMU states, NaN states, wrong lengths and states, NULL arguments).
+ * event, FMU states got, set and serialized, NaN states, wrong lengths and states, NULL arguments).
  * The FMI types and the loading of the binary are in fmi2_import.h.
  *
  * Exit status: 0 if every call answered as expected, 1 otherwise (valgrind's
@@ -314,9 +314,18 @@ static void me_cycle_once(int cycle) {
             fmi2FMUstate s = NULL;
             EXPECT(GetFMUstate(c, &s), fmi2OK);
             size_t size = 0;
-            EXPECT(SerializedFMUstateSize(c, s, &size), fmi2Error); /* ME states are not serializable */
+            EXPECT(SerializedFMUstateSize(c, s, &size), fmi2OK);
+            fmi2Byte *bytes = malloc(size);
+            EXPECT(SerializeFMUstate(c, s, bytes, size), fmi2OK);
+            fmi2FMUstate copy = NULL;
+            EXPECT(DeSerializeFMUstate(c, bytes, size, &copy), fmi2OK);
+            bytes[size / 2] ^= 0x10;
+            EXPECT(DeSerializeFMUstate(c, bytes, size, &copy), fmi2Error); /* corrupt */
+            EXPECT(SetFMUstate(c, copy), fmi2OK);
             EXPECT(SetFMUstate(c, s), fmi2OK);
+            EXPECT(FreeFMUstate(c, &copy), fmi2OK);
             EXPECT(FreeFMUstate(c, &s), fmi2OK);
+            free(bytes);
         }
     }
     fmi2Real peak = 0;

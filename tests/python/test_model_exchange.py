@@ -18,7 +18,7 @@ from ctypes import POINTER, byref, c_double, c_int, c_void_p
 
 from fmpy import simulate_fmu
 from fmpy.fmi1 import FMICallException
-from fmpy.fmi2 import (FMU2Model, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE, fmi2CallbackFunctions,
+from fmpy.fmi2 import (FMU2Model, FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE, fmi2CallbackFunctions,
                        fmi2CallbackLoggerTYPE)
 from fmpy.logging import addLoggerProxy
 
@@ -122,7 +122,7 @@ def test_emergency_stop_input_acts_at_the_next_event(unzipdir):
 class Model:
     """The FMU instantiated for Model Exchange through FMPy's low-level API."""
 
-    def __init__(self, unzipdir, model_description):
+    def __init__(self, unzipdir, model_description, integers=None):
         self.messages = []
 
         def logger(env, instance, status, category, message):
@@ -139,6 +139,9 @@ class Model:
         self.fmu.instantiate(callbacks=self.callbacks, loggingOn=True)
         self.fmu.setupExperiment(startTime=0.0)
         self.fmu.enterInitializationMode()
+        vr = {v.name: v.valueReference for v in model_description.modelVariables}
+        for name, value in (integers or {}).items():
+            self.fmu.setInteger([vr[name]], [value])
         self.fmu.exitInitializationMode()
         info = self.fmu.newDiscreteStates()
         assert not info[0]
@@ -191,11 +194,79 @@ def test_fmu_state_get_and_set_in_model_exchange(unzipdir, model_description):
     assert list(m.states()) == [1.0, 2.0, 3.0, 4.0]
     m.fmu.setFMUState(state)
     assert list(m.states()) == x0
-    with pytest.raises(FMICallException):
-        m.fmu.serializeFMUState(state)
-    assert any("cannot be serialized" in s for s in m.messages), m.messages
     m.fmu.freeFMUState(state)
     m.close()
+
+
+def test_a_serialized_model_exchange_state_goes_on_in_another_instance(unzipdir, model_description):
+    """A master's rollback across instances: the state of one Model Exchange
+    instance, serialized 1 s into the braking run (the brake sliding since
+    the pulse's edge), restored into a second instance, gives the same states,
+    derivatives, event indicators and outputs there, and both go on alike
+    through the brake's stop and hold. A Co-Simulation state and a corrupt
+    one are refused with the reason."""
+    braking = {"loadCase": 3}
+    a, b = Model(unzipdir, model_description, braking), Model(unzipdir, model_description, braking)
+    vr = {v.name: v.valueReference for v in model_description.modelVariables}
+    reals = [vr[n] for n in ("peakSpringTorque", "peakTime", "w1", "phi2", "brakeTorque")]
+
+    def euler(m, t0, steps, h=1e-3):
+        """Explicit Euler with an event iteration at every indicator sign
+        change: the time reached and the mode changes met (brake slots)."""
+        t, x, z = t0, m.states(), m.array(m.fmu.getEventIndicators, 9)
+        modes = 0
+        for _ in range(steps):
+            d = m.array(m.fmu.getDerivatives, 4)
+            t, x = t + h, x + h * d
+            m.fmu.setTime(t)
+            m.set_states(x)
+            z1 = m.array(m.fmu.getEventIndicators, 9)
+            if np.any(np.sign(z[:8]) != np.sign(z1[:8])):
+                modes += 1
+            if np.any(np.sign(z) != np.sign(z1)):
+                m.fmu.enterEventMode()
+                while m.fmu.newDiscreteStates()[0]:
+                    pass
+                m.fmu.enterContinuousTimeMode()
+                x = m.states()
+                z1 = m.array(m.fmu.getEventIndicators, 9)
+            m.fmu.completedIntegratorStep()
+            z = z1
+        return t, modes
+
+    t, before = euler(a, 0.0, 1000)
+    assert before >= 1, "test premise: the pulse's edge is passed before the state is taken"
+    blob = a.fmu.serializeFMUState(a.fmu.getFMUState())
+    b.fmu.setFMUState(b.fmu.deserializeFMUState(blob))
+    for name, n in (("getContinuousStates", 4), ("getDerivatives", 4), ("getEventIndicators", 9)):
+        assert list(b.array(getattr(b.fmu, name), n)) == list(a.array(getattr(a.fmu, name), n)), name
+    assert b.fmu.getReal(reals) == a.fmu.getReal(reals)
+    (ta, after), (tb, _) = euler(a, t, 800), euler(b, t, 800)
+    assert after >= 1 and a.fmu.getBoolean([vr["brakeHeld"]]) == [True], "test premise: the brake stops and holds after it"
+    assert ta == tb and list(a.states()) == list(b.states())
+    assert b.fmu.getReal(reals) == a.fmu.getReal(reals)
+    # A corrupt state: one byte changed.
+    bad = bytearray(blob)
+    bad[len(bad) // 2] ^= 0x10
+    with pytest.raises(FMICallException):
+        b.fmu.deserializeFMUState(bytes(bad))
+    assert any("checksum mismatch" in s for s in b.messages), b.messages
+    # A Co-Simulation state of the same FMU: not a Model Exchange run.
+    cs = FMU2Slave(guid=model_description.guid, unzipDirectory=unzipdir,
+                   modelIdentifier=model_description.coSimulation.modelIdentifier, instanceName="cs")
+    cs.instantiate()
+    cs.setupExperiment(startTime=0.0)
+    cs.enterInitializationMode()
+    cs.exitInitializationMode()
+    cs.doStep(0.0, 0.1)
+    cs_blob = cs.serializeFMUState(cs.getFMUState())
+    cs.terminate()
+    cs.freeInstance()
+    with pytest.raises(FMICallException):
+        b.fmu.deserializeFMUState(cs_blob)
+    assert any("holds a Co-Simulation run, this instance was instantiated for Model Exchange" in s for s in b.messages), b.messages
+    a.close()
+    b.close()
 
 
 # -- Third-party importers (skipped with one line when absent) ---------------

@@ -52,19 +52,22 @@ pub(crate) fn serialized_state_round_trips_and_refuses_every_corruption() {
     let mut longer = good.clone();
     longer.push(0);
     refused(&longer, "one byte too many");
-    // Another format version, re-sealed so that only the version is wrong.
+    // Another format version (the one before this), re-sealed so that only
+    // the version is wrong.
     let body = good[..good.len() - 8].to_vec();
-    let mut v2 = body.clone();
-    v2[8..12].copy_from_slice(&2u32.to_le_bytes());
-    refused(&harness::reseal(v2), "format version 2");
+    let version = u32::from_le_bytes(good[8..12].try_into().unwrap());
+    let older = || {
+        let mut b = body.clone();
+        b[8..12].copy_from_slice(&(version - 1).to_le_bytes());
+        harness::reseal(b)
+    };
+    refused(&older(), "the previous format version");
     let m = {
-        let mut v2 = body.clone();
-        v2[8..12].copy_from_slice(&2u32.to_le_bytes());
-        let b = harness::reseal(v2);
+        let b = older();
         f.restore_bytes(b.as_ptr(), b.len());
         f.take_messages()
     };
-    assert!(m[0].text.contains("version 2"), "{m:?}");
+    assert!(m[0].text.contains(&format!("version {}, this FMU reads version {version}", version - 1)), "{m:?}");
     // Random bytes of random lengths, and random bytes behind a valid header.
     let mut x = 0x9e37_79b9_7f4a_7c15u64;
     for _ in 0..3000 {
