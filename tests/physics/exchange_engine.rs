@@ -370,3 +370,38 @@ fn a_solver_step_across_the_whole_pulse_window_still_crosses_an_indicator() {
     assert!((a.peak_spring_torque - b.peak_spring_torque).abs() <= 1e-6 * b.peak_spring_torque, "peak: ME {} CS {}", a.peak_spring_torque, b.peak_spring_torque);
     assert_same_events(&me.events, &cs_events, 1e-5, "seed 249");
 }
+
+#[test]
+fn random_sets_run_alike_in_model_exchange_and_co_simulation() {
+    // The tolerance test's generator on a seed of its own: 30 valid sets of
+    // every law and load case, 8 s each, this file's RK4 importer (steps of
+    // 20 us, crossings to 1e-13 s) against the Co-Simulation engine at 1e-11.
+    // The two engines share the equations and the mode changes, not the
+    // integration or the event location. Measured over 10 740 sets (odd
+    // seeds 1-399, steps of 0.1 ms): the rest agree; where the ends differed,
+    // by up to 8e-5 of the largest speed, steps of 20 us took them within
+    // 4e-7 (the importer's RK4 error); a slip-ring motor hunting in and out
+    // of standstill, where J1 leaves zero speed tangentially, may change its
+    // branch at other times or once more, with the same end.
+    let mut rng = sets::Rng(0x5EED_0014);
+    for case in 0..30 {
+        let (p, inputs) = sets::random_set(&mut rng);
+        let what = format!("case {case}: {:?}, {:?} drive, {:?} brake", p.load_case, p.drive, p.brake.law);
+        let mut me = Importer::new(p, inputs);
+        me.run(8.0, 2e-5);
+        let mut cs_events = Vec::new();
+        let mut cs = Simulation::new(p, 0.0, Some(1e-11), inputs).expect("valid parameters");
+        let mut largest_speed = 0.0f64;
+        for i in 1..=80 {
+            cs.advance(0.1 * i as f64, &mut |e| cs_events.push(*e)).expect("advance");
+            let o = cs.outputs();
+            largest_speed = largest_speed.max(o.w1.abs()).max(o.w2.abs());
+        }
+        let (a, b) = (me.ex.outputs(), cs.outputs());
+        for (name, u, v) in [("w1", a.w1, b.w1), ("w2", a.w2, b.w2)] {
+            assert!((u - v).abs() <= 1e-5 * largest_speed, "{what}: final {name} ME {u} CS {v}");
+        }
+        assert!((a.peak_spring_torque - b.peak_spring_torque).abs() <= 1e-5 * b.peak_spring_torque, "{what}: peak ME {} CS {}", a.peak_spring_torque, b.peak_spring_torque);
+        assert_same_events(&me.events, &cs_events, 1e-5, &what);
+    }
+}

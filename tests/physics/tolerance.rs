@@ -85,59 +85,9 @@
 use movable_bridge_powertrain::model::params::{BrakeLaw, Direction, DriveLaw, LoadCase, Parameters};
 use movable_bridge_powertrain::{CycleKind, Event, Inputs, Simulation};
 
-/// xorshift64*: a small generator with a fixed seed, so a failure reproduces.
-struct Rng(u64);
-impl Rng {
-    fn next(&mut self) -> u64 {
-        self.0 ^= self.0 >> 12;
-        self.0 ^= self.0 << 25;
-        self.0 ^= self.0 >> 27;
-        self.0.wrapping_mul(0x2545_F491_4F6C_DD1D)
-    }
-    fn uniform(&mut self, lo: f64, hi: f64) -> f64 {
-        lo + (hi - lo) * (self.next() >> 11) as f64 / (1u64 << 53) as f64
-    }
-    fn log_uniform(&mut self, lo: f64, hi: f64) -> f64 {
-        self.uniform(lo.ln(), hi.ln()).exp()
-    }
-    fn pick<T: Copy>(&mut self, xs: &[T]) -> T {
-        xs[(self.next() % xs.len() as u64) as usize]
-    }
-}
-
-/// A valid set at the scale of real drive lines, every law and load case.
-fn random_set(r: &mut Rng) -> (Parameters, Inputs) {
-    let d = Parameters::default();
-    let mut p = Parameters {
-        load_case: r.pick(&[LoadCase::OpeningFromClosed, LoadCase::AcceleratingAtSpeed, LoadCase::BrakingAtFullSpeed]),
-        direction: r.pick(&[Direction::Opening, Direction::Closing]),
-        drive: r.pick(&[DriveLaw::Constant, DriveLaw::SquirrelCage, DriveLaw::SlipRing, DriveLaw::External]),
-        j1: r.log_uniform(0.01, 1.0),
-        j2: r.log_uniform(0.01, 1.0),
-        k: r.log_uniform(0.3, 30.0),
-        // Every real drive line has some damping; see the module comment.
-        c: r.log_uniform(1e-3, 1.0),
-        m1: r.uniform(-30.0, 30.0),
-        m2: r.uniform(0.0, 15.0),
-        wn: r.log_uniform(2.0, 120.0),
-        w0: r.pick(&[0.0, -15.0, 5.0]),
-        preloaded: r.next() % 2 == 0,
-        ..d
-    };
-    p.motor.sb = r.uniform(0.1, 0.9);
-    p.motor.mbd = r.log_uniform(2.0, 40.0);
-    p.motor.mst = r.uniform(0.1, 0.9) * 4.0 * p.motor.mbd * p.motor.sb / ((1.0 + p.motor.sb) * (1.0 + p.motor.sb));
-    p.motor.b0 = r.log_uniform(1.0, 15.0);
-    p.motor.b1 = -r.uniform(0.0, 1.0) * p.motor.mbd;
-    p.brake.law = r.pick(&[BrakeLaw::Constant, BrakeLaw::Smoothed]);
-    p.brake.mmax = r.log_uniform(1.0, 40.0);
-    p.brake.mhold = r.log_uniform(1.0, 40.0);
-    p.brake.c1 = r.log_uniform(0.05, 20.0);
-    p.brake.c2 = r.log_uniform(0.05, 20.0);
-    p.validate().expect("the generator makes valid sets");
-    let inputs = Inputs { drive_torque: r.uniform(-20.0, 20.0), ..Inputs::default() };
-    (p, inputs)
-}
+#[path = "sets.rs"]
+mod sets;
+use sets::{random_set, Rng};
 
 const T_END: f64 = 8.0;
 const POINTS: usize = 80;
