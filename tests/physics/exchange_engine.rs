@@ -378,11 +378,12 @@ fn random_sets_run_alike_in_model_exchange_and_co_simulation() {
     // 20 us, crossings to 1e-13 s) against the Co-Simulation engine at 1e-11.
     // The two engines share the equations and the mode changes, not the
     // integration or the event location. Measured over 10 740 sets (odd
-    // seeds 1-399, steps of 0.1 ms): the rest agree; where the ends differed,
-    // by up to 8e-5 of the largest speed, steps of 20 us took them within
-    // 4e-7 (the importer's RK4 error); a slip-ring motor hunting in and out
-    // of standstill, where J1 leaves zero speed tangentially, may change its
-    // branch at other times or once more, with the same end.
+    // seeds 1-399, steps of 0.1 ms): where the ends differed by more than
+    // 1e-5 of the largest speed, steps of 20 us took them within 4e-7 (the
+    // importer's RK4 error), but for one ill-conditioned run (seed 293, see
+    // README.md); a slip-ring motor hunting in and out of standstill, where
+    // J1 leaves zero speed tangentially, may change its branch at other
+    // times or once more, with the same end.
     let mut rng = sets::Rng(0x5EED_0014);
     for case in 0..30 {
         let (p, inputs) = sets::random_set(&mut rng);
