@@ -6,6 +6,7 @@ use super::harness::*;
 use super::*;
 
 use super::harness::{self as capi, *};
+use movable_bridge_powertrain::fmi2::model_exchange::*;
 use proptest::prelude::*;
 use std::ptr::{null, null_mut};
 
@@ -60,6 +61,16 @@ pub enum Call {
     Cancel,
     Derivatives,
     NullArgs(u8),
+    /// Model Exchange (refused in a Co-Simulation instance).
+    SetTime(f64),
+    SetStates(Vec<f64>),
+    /// The importer's explicit Euler step of `h` from the current states.
+    EulerStep(f64),
+    GetArrays(u8),
+    EnterEventMode,
+    NewDiscreteStates,
+    EnterContinuousTimeMode,
+    CompletedIntegratorStep,
 }
 
 pub(crate) fn vr() -> impl Strategy<Value = Vr> {
@@ -122,6 +133,14 @@ pub fn call() -> impl Strategy<Value = Call> {
         1 => Just(Call::Cancel),
         1 => Just(Call::Derivatives),
         1 => (0u8..8).prop_map(Call::NullArgs),
+        1 => real().prop_map(Call::SetTime),
+        1 => proptest::collection::vec(real(), 3..6).prop_map(Call::SetStates),
+        6 => step().prop_map(Call::EulerStep),
+        2 => (0u8..8).prop_map(Call::GetArrays),
+        2 => Just(Call::EnterEventMode),
+        2 => Just(Call::NewDiscreteStates),
+        2 => Just(Call::EnterContinuousTimeMode),
+        1 => Just(Call::CompletedIntegratorStep),
     ]
 }
 
@@ -130,11 +149,19 @@ pub struct Driver {
     pub f: Fmu,
     states: Vec<fmi2FMUstate>,
     blobs: Vec<Vec<u8>>,
+    /// Model Exchange: the time last set.
+    time: f64,
 }
 
 impl Driver {
     pub fn new() -> Driver {
-        Driver { f: Fmu::new(), states: Vec::new(), blobs: Vec::new() }
+        Driver { f: Fmu::new(), states: Vec::new(), blobs: Vec::new(), time: 0.0 }
+    }
+
+    /// An instance for Model Exchange.
+    pub fn model_exchange() -> Driver {
+        let f = Fmu::try_new(c"reliability-me", fmi2Type_fmi2ModelExchange, &description().guid).expect("fmi2Instantiate");
+        Driver { f, states: Vec::new(), blobs: Vec::new(), time: 0.0 }
     }
 
     fn state(&self, i: usize) -> fmi2FMUstate {
@@ -290,6 +317,64 @@ impl Driver {
                     6 => fmi2GetRealStatus(c, fmi2StatusKind_fmi2LastSuccessfulTime, null_mut()),
                     _ => fmi2SetDebugLogging(c, 1, 4, null()),
                 },
+                Call::SetTime(t) => {
+                    let s = fmi2SetTime(c, *t);
+                    if s == OK {
+                        self.time = *t;
+                    }
+                    s
+                }
+                Call::SetStates(x) => fmi2SetContinuousStates(c, x.as_ptr(), x.len()),
+                Call::EulerStep(h) => {
+                    let (mut x, mut dx) = ([0.0; 4], [0.0; 4]);
+                    for status in [fmi2GetContinuousStates(c, x.as_mut_ptr(), 4), fmi2GetDerivatives(c, dx.as_mut_ptr(), 4), fmi2SetTime(c, self.time + h)] {
+                        if status != OK {
+                            return status;
+                        }
+                    }
+                    self.time += h;
+                    let x1: Vec<f64> = x.iter().zip(&dx).map(|(a, d)| a + h * d).collect();
+                    fmi2SetContinuousStates(c, x1.as_ptr(), 4)
+                }
+                Call::GetArrays(which) => {
+                    let mut out = [f64::NAN; 9];
+                    let (s, n) = match which % 4 {
+                        0 => (fmi2GetContinuousStates(c, out.as_mut_ptr(), 4), 4),
+                        1 => (fmi2GetDerivatives(c, out.as_mut_ptr(), 4), 4),
+                        2 => (fmi2GetEventIndicators(c, out.as_mut_ptr(), 9), 9),
+                        _ => (fmi2GetNominalsOfContinuousStates(c, out.as_mut_ptr(), 4), 4),
+                    };
+                    if s == OK {
+                        assert!(out[..n].iter().all(|x| x.is_finite()), "call {which}: a non-finite value {out:?}");
+                    }
+                    // A wrong length: refused.
+                    if *which >= 4 {
+                        let bad = fmi2GetDerivatives(c, out.as_mut_ptr(), 3);
+                        assert!(bad == ERROR, "three derivatives of four: status {bad}");
+                    }
+                    s
+                }
+                Call::EnterEventMode => fmi2EnterEventMode(c),
+                Call::NewDiscreteStates => {
+                    let mut info = fmi2EventInfo {
+                        newDiscreteStatesNeeded: 0,
+                        terminateSimulation: 0,
+                        nominalsOfContinuousStatesChanged: 0,
+                        valuesOfContinuousStatesChanged: 0,
+                        nextEventTimeDefined: 0,
+                        nextEventTime: 0.0,
+                    };
+                    fmi2NewDiscreteStates(c, &mut info)
+                }
+                Call::EnterContinuousTimeMode => fmi2EnterContinuousTimeMode(c),
+                Call::CompletedIntegratorStep => {
+                    let (mut enter, mut terminate) = (1, 1);
+                    let s = fmi2CompletedIntegratorStep(c, 1, &mut enter, &mut terminate);
+                    if s == OK {
+                        assert_eq!((enter, terminate), (0, 0), "no step event, no termination");
+                    }
+                    s
+                }
             }
         }
     }
@@ -311,12 +396,16 @@ pub(crate) fn random_call_sequences_never_crash_always_answer_and_always_free() 
     let counts = std::cell::RefCell::new([0usize; 6]);
     let mut r = runner(2000);
     // Half the sequences start from a running instance, to get past the
-    // set-up into stepping, states and their bytes.
-    let sequence = (any::<bool>(), proptest::collection::vec(call(), 1..80));
-    let result = r.run(&sequence, |(running, tail)| {
+    // set-up into stepping, states and their bytes; a third of them run an
+    // instance for Model Exchange.
+    let sequence = (any::<bool>(), prop_oneof![2 => Just(false), 1 => Just(true)], proptest::collection::vec(call(), 1..80));
+    let result = r.run(&sequence, |(running, model_exchange, tail)| {
         let mut calls = if running { vec![Call::Setup { tol: None, start: 0.0, stop: None }, Call::Enter, Call::Exit] } else { vec![] };
+        if running && model_exchange {
+            calls.extend([Call::NewDiscreteStates, Call::EnterContinuousTimeMode]);
+        }
         calls.extend(tail);
-        let mut d = Driver::new();
+        let mut d = if model_exchange { Driver::model_exchange() } else { Driver::new() };
         // Which status categories the importer has left on (all, at first):
         // a status whose category is off has no message to send.
         let mut on = std::collections::HashMap::from([(capi::WARNING, true), (capi::DISCARD, true), (capi::ERROR, true)]);
