@@ -356,14 +356,7 @@ impl Driver {
                 }
                 Call::EnterEventMode => fmi2EnterEventMode(c),
                 Call::NewDiscreteStates => {
-                    let mut info = fmi2EventInfo {
-                        newDiscreteStatesNeeded: 0,
-                        terminateSimulation: 0,
-                        nominalsOfContinuousStatesChanged: 0,
-                        valuesOfContinuousStatesChanged: 0,
-                        nextEventTimeDefined: 0,
-                        nextEventTime: 0.0,
-                    };
+                    let mut info = fmi2EventInfo::default();
                     fmi2NewDiscreteStates(c, &mut info)
                 }
                 Call::EnterContinuousTimeMode => fmi2EnterContinuousTimeMode(c),
