@@ -1,7 +1,9 @@
 //! The byte form of a run: `MBPT`, format version, total length, then the
 //! data as little-endian f64 words (integers and flags as exact small values).
 //! Reading checks every field and the consistency of modes and state, so a
-//! corrupt or foreign snapshot is refused, never integrated.
+//! corrupt or foreign snapshot is refused, never integrated. The header, the
+//! words and the encodings of parameters, inputs and modes are shared with
+//! the Model Exchange run's byte form (`exchange_snapshot`).
 
 use super::cycles::CYCLE_FROM_SWINGS;
 use super::engine::{Integration, Segment, MAX_CANDIDATES};
@@ -108,8 +110,6 @@ impl WordReader<'_> {
     pub(super) fn finish(mut self) -> Result<(), StateError> {
         if self.words.next().is_some() { Err(StateError::Corrupt { what: "trailing data" }) } else { Ok(()) }
     }
-}
-impl WordReader<'_> {
     pub(super) fn f(&mut self) -> Result<f64, StateError> {
         let c = self.words.next().ok_or(StateError::Corrupt { what: "data ends early" })?;
         let mut b = [0u8; 8];
@@ -381,8 +381,7 @@ fn header(bytes: &[u8]) -> Result<WordReader<'_>, StateError> {
 }
 
 /// The words of a state of the kind `tag` in format `version`, after its header.
-pub(super) fn header_of<'a>(bytes: &'a [u8], tag: &[u8; 4], version: u32) -> Result<WordReader<'a>, StateError> {
-    let expected_version = version;
+pub(super) fn header_of<'a>(bytes: &'a [u8], tag: &[u8; 4], expected_version: u32) -> Result<WordReader<'a>, StateError> {
     if bytes.len() < HEADER || &bytes[..4] != tag {
         return Err(StateError::BadTag);
     }
