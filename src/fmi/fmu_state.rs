@@ -316,8 +316,9 @@ pub(crate) fn deserialize(bytes: &[u8], standard: Standard) -> Result<Session, S
         }
     };
     // Which run a state needs: Co-Simulation's from a step on, Model
-    // Exchange's in its own modes; none before initialization ends. The
-    // terminated and error states may hold either.
+    // Exchange's in its own modes; none before initialization ends. A
+    // terminated state holds one of them, an error state one or none (its
+    // parameters refused when initialization ended).
     let a_run = sim.is_some() as u8 + exchange.is_some() as u8;
     let fits = match state {
         Phase::Instantiated | Phase::InitializationMode => a_run == 0,
