@@ -611,6 +611,28 @@ impl Powertrain {
         }
     }
 
+    /// The smallest change of switching function `s` that the integration
+    /// resolves, from `weights`, the error weights of the state components
+    /// (absolute plus relative at the state): the switch's gradient against
+    /// them. Every switch is a combination of at most two components (a
+    /// hold switch of the shaft torque's: J1 is held, the motor's torque
+    /// constant); a dip of the switch below zero by less than this is noise
+    /// of the integration, not a crossing.
+    pub fn switch_resolution(&self, s: Switch, weights: &State) -> f64 {
+        let sign = if self.modes.brake == BrakeMode::Backward { -1.0 } else { 1.0 };
+        let SpringDamper { k, c } = self.shaft;
+        let per_unit = self.drive.per_unit;
+        let gradient = match s {
+            Switch::BrakeStops | Switch::PulseEnds | Switch::PulseStarts | Switch::PulseStartsRising | Switch::PulseStartsFalling => {
+                [(DTHETA, sign), (W2, sign)]
+            }
+            Switch::HoldExceededForward | Switch::HoldExceededBackward | Switch::LiftOff => [(THETA, k), (DTHETA, c)],
+            Switch::Landing => [(PHI2, 1.0), (W2, 0.0)],
+            Switch::DriveBranchUp | Switch::DriveBranchDown => [(DTHETA, per_unit), (W2, per_unit)],
+        };
+        gradient.iter().map(|&(i, w)| (w * weights[i]).abs()).sum()
+    }
+
     /// The smoothed brake's window of positive torque (empty for the others).
     #[inline]
     fn pulse_window(&self) -> (f64, f64) {

@@ -10,7 +10,7 @@ use super::{Event, Inputs, Outputs, SimError, Simulation};
 use crate::model::params::Parameters;
 use crate::model::powertrain::{Loads, Powertrain, State, Switch, Transition, DTHETA, MECHANICAL, N, PHI2, THETA, W2};
 use crate::solver::{
-    roots::{bracketed_root, root_bracket},
+    roots::{bracketed_root, lowest_point, root_bracket},
     DenseOutput, DenseVisitor, Dop853, Dopri5, OdeSystem, SMatrix, StepError, Stepper, Switching, Tolerance,
 };
 use std::cell::Cell;
@@ -456,7 +456,7 @@ impl<S: Stepper<N>> Integration<S> {
         let k = self.pt.shaft.k;
         let seg = &mut self.seg;
         seg.n_candidates = 0;
-        (seg.end, seg.pending) = Self::locate_event(&self.pt, &self.y, &seg.dense);
+        (seg.end, seg.pending) = Self::locate_event(&self.pt, &self.y, &seg.dense, &self.tol);
         Self::locate_twist_extrema(k, self.peak, seg);
         self.seg_live = true;
         // What the run reaches: the step's end, or the event that cuts it
@@ -533,7 +533,7 @@ impl<S: Stepper<N>> Integration<S> {
     /// A switch that provably stays positive over the step is skipped; each of
     /// the others is sampled at `EVENT_SAMPLES` points of the step, so a
     /// crossing and back within less than that fraction of a step goes unseen.
-    fn locate_event(pt: &Powertrain, y: &State, dense: &S::Dense) -> (f64, Option<Switch>) {
+    fn locate_event(pt: &Powertrain, y: &State, dense: &S::Dense, tol: &Tolerance<N>) -> (f64, Option<Switch>) {
         let switches = pt.switches_to_watch(y);
         let (t0, t1) = (dense.t0(), dense.t1());
         if switches.is_empty() {
@@ -568,21 +568,37 @@ impl<S: Stepper<N>> Integration<S> {
         if n == 0 {
             return (t1, None);
         }
-        Self::sample_switches(pt, dense, &active[..n], &mut ga[..n])
+        // How deep a dip between samples must go to be a crossing: the
+        // integration's own resolution of each switch, from the error weights
+        // at the step's start (cold: most steps end before here).
+        let weights = tol.abs + y.abs() * tol.rel;
+        let mut resolution = [0.0; 8];
+        for (r, &s) in resolution.iter_mut().zip(&active[..n]) {
+            *r = pt.switch_resolution(s, &weights);
+        }
+        Self::sample_switches(pt, dense, &active[..n], &mut ga[..n], &resolution[..n])
     }
 
-    /// The sampling of the switches that may cross.
-    fn sample_switches(pt: &Powertrain, dense: &S::Dense, active: &[Switch], ga: &mut [f64]) -> (f64, Option<Switch>) {
+    /// The sampling of the switches that may cross. A switch that stays
+    /// positive at every sample may still dip below zero between two of
+    /// them and come back (a grazing crossing: J1 touching zero speed): where
+    /// the samples show a dip (a sample below both neighbours, or at an end
+    /// of the step a slope that turns), its lowest point is searched and, if
+    /// negative, the crossing on its way down is the event.
+    fn sample_switches(pt: &Powertrain, dense: &S::Dense, active: &[Switch], ga: &mut [f64], resolution: &[f64]) -> (f64, Option<Switch>) {
         let (t0, t1) = (dense.t0(), dense.t1());
+        let sample_time = |j: usize| if j == EVENT_SAMPLES { t1 } else { t0 + (t1 - t0) * (j as f64 / EVENT_SAMPLES as f64) };
+        // The value one sample before `ga`'s, for the dips.
+        let mut g_before = [f64::NAN; 8];
         let mut ta = t0;
         for j in 1..=EVENT_SAMPLES {
-            let tb = if j == EVENT_SAMPLES { t1 } else { t0 + (t1 - t0) * (j as f64 / EVENT_SAMPLES as f64) };
+            let tb = sample_time(j);
             let yb = mechanical_state(dense, tb);
             let mut first: Option<(f64, Switch)> = None;
             for (i, &s) in active.iter().enumerate() {
                 let gb = pt.switch_value(s, &yb);
+                let g = |t: f64| pt.switch_value(s, &mechanical_state(dense, t));
                 if gb < 0.0 {
-                    let g = |t: f64| pt.switch_value(s, &mechanical_state(dense, t));
                     let (mut t_pos, mut g_pos) = (ta, ga[i]);
                     if ta == t0 && g_pos == 0.0 {
                         // The switch starts on its boundary: the step restarts
@@ -609,8 +625,15 @@ impl<S: Stepper<N>> Integration<S> {
                     if first.is_none_or(|(tf, _)| root < tf) {
                         first = Some((root, s));
                     }
+                } else if Self::may_dip(j, g_before[i], ga[i], gb) {
+                    let times = (sample_time(j.saturating_sub(2)), ta, tb);
+                    if let Some(root) = Self::dip_crossing(g, j, (g_before[i], ga[i], gb), times, resolution[i]) {
+                        if first.is_none_or(|(tf, _)| root < tf) {
+                            first = Some((root, s));
+                        }
+                    }
                 }
-                ga[i] = gb;
+                (g_before[i], ga[i]) = (ga[i], gb);
             }
             if let Some((t, s)) = first {
                 return (t, Some(s));
@@ -618,6 +641,52 @@ impl<S: Stepper<N>> Integration<S> {
             ta = tb;
         }
         (t1, None)
+    }
+
+    /// Whether the samples up to `j` may show a dip of a switch that has
+    /// stayed positive (see `dip_crossing`): a few comparisons, on every
+    /// sample of a switch that is sampled at all.
+    #[inline(always)]
+    fn may_dip(j: usize, g_before: f64, g_a: f64, g_b: f64) -> bool {
+        let below_both = g_before > g_a && g_b >= g_a;
+        let rises_from_start = j == 1 && g_b >= g_a;
+        let falls_to_end = j == EVENT_SAMPLES && g_a >= g_b && g_b > 0.0;
+        g_a > 0.0 && (below_both || rises_from_start) || falls_to_end
+    }
+
+    /// A crossing of `g` on its way into a dip that the samples up to `j`
+    /// show, all of them positive: values `(g_before, g_a, g_b)` at times
+    /// `(t_before, t_a, t_b)` (`g_before` NaN at the first sample). A dip at
+    /// sample j-1 (below both neighbours), at the step's start (g rising to
+    /// the first sample, falling right after t0) or at its end (falling to
+    /// t1, rising right before it). None when the dip's lowest point is not
+    /// below zero by more than the switch's `resolution` (shallower, it is
+    /// the integration's own noise: a mode just entered on the switch's
+    /// boundary would flip back and forth there), or there is no dip.
+    #[cold]
+    #[inline(never)]
+    fn dip_crossing(
+        mut g: impl FnMut(f64) -> f64,
+        j: usize,
+        (g_before, g_a, g_b): (f64, f64, f64),
+        (t_before, t_a, t_b): (f64, f64, f64),
+        resolution: f64,
+    ) -> Option<f64> {
+        // A probe a thousandth of a sample interval inside an end: which
+        // way g goes there.
+        let probe = 1e-3 * (t_b - t_a);
+        let mut dip = None;
+        if g_before > g_a && g_a > 0.0 && g_b >= g_a {
+            dip = Some((t_before, g_before, t_b));
+        } else if j == 1 && g_b >= g_a && g_a > 0.0 && g(t_a + probe) < g_a {
+            dip = Some((t_a, g_a, t_b));
+        }
+        if dip.is_none() && j == EVENT_SAMPLES && g_a >= g_b && g_b > 0.0 && g(t_b - probe) < g_b {
+            dip = Some((t_a, g_a, t_b));
+        }
+        let (from, g_from, to) = dip?;
+        let (t_low, g_low) = lowest_point(&mut g, from, to);
+        (g_low < -resolution).then(|| root_bracket(g, from, t_low, g_from, g_low).hi)
     }
 
     /// Where the twist has an extremum inside the segment: roots of the slope

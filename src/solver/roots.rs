@@ -4,6 +4,8 @@
 //! Brent's method (Brent 1973, ch. 4; the `zeroin` scheme): inverse quadratic
 //! or secant steps while they shrink the bracket fast enough, bisection
 //! otherwise, so it is never slower than about three bisections per halving.
+//! And the lowest point of a dip (`lowest_point`), by golden-section search,
+//! for a switching function that may touch zero between two samples.
 
 /// Hard cap on g evaluations. Smooth g converges in well under 20; a
 /// discontinuous g at a generic point needs about 60 bisections to reach
@@ -46,6 +48,35 @@ impl RootBracket {
 pub fn bracketed_root(g: impl FnMut(f64) -> f64, a: f64, b: f64, ga: f64, gb: f64) -> f64 {
     let br = root_bracket(g, a, b, ga, gb);
     br.best()
+}
+
+/// Golden-section steps of [`lowest_point`]: 0.618^40 = 4e-9 of the
+/// interval, far below where a dip's depth changes its sign in any physical
+/// sense, for 40 evaluations (it runs only where samples show a dip).
+const GOLDEN_STEPS: u32 = 40;
+
+/// The lowest point `(t, g(t))` of `g` on `[a, b]`, where `g` falls and rises
+/// once (a dip between two samples), by golden-section search; on a `g` that
+/// is monotone there it ends next to the end where `g` is lower. Never panics: a NaN from `g`
+/// compares false and the search goes on to its fixed number of steps.
+pub fn lowest_point(mut g: impl FnMut(f64) -> f64, a: f64, b: f64) -> (f64, f64) {
+    const INV_PHI: f64 = 0.618_033_988_749_894_9;
+    let (mut lo, mut hi) = if a <= b { (a, b) } else { (b, a) };
+    let mut x1 = hi - INV_PHI * (hi - lo);
+    let mut x2 = lo + INV_PHI * (hi - lo);
+    let (mut g1, mut g2) = (g(x1), g(x2));
+    for _ in 0..GOLDEN_STEPS {
+        if g1 <= g2 {
+            (hi, x2, g2) = (x2, x1, g1);
+            x1 = hi - INV_PHI * (hi - lo);
+            g1 = g(x1);
+        } else {
+            (lo, x1, g1) = (x1, x2, g2);
+            x2 = lo + INV_PHI * (hi - lo);
+            g2 = g(x2);
+        }
+    }
+    if g1 <= g2 { (x1, g1) } else { (x2, g2) }
 }
 
 #[inline]
@@ -207,6 +238,19 @@ pub fn root_bracket(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_lowest_point_of_a_dip_is_found_and_a_monotone_g_ends_at_its_lower_end() {
+        let (t, g) = lowest_point(|t| (t - 0.3) * (t - 0.3) - 1e-6, 0.0, 1.0);
+        assert!((t - 0.3).abs() < 1e-8 && (g + 1e-6).abs() < 1e-15, "{t} {g}");
+        // A dip that barely goes below zero, narrow against the interval.
+        let (t, g) = lowest_point(|t| 1e4 * (t - 0.9) * (t - 0.9) - 1e-9, 0.0, 1.0);
+        assert!(g < 0.0 && (t - 0.9).abs() < 1e-6, "{t} {g}");
+        let (t, g) = lowest_point(|t| 2.0 - t, 1.0, 0.0);
+        assert!(t > 1.0 - 1e-8 && g < 1.0 + 1e-8, "{t} {g}");
+        let (t, g) = lowest_point(|_| f64::NAN, 0.0, 1.0);
+        assert!((0.0..=1.0).contains(&t) && g.is_nan());
+    }
 
     fn ulps(x: f64, y: f64) -> f64 {
         (x - y).abs() / (f64::EPSILON * x.abs().max(y.abs()).max(f64::MIN_POSITIVE))

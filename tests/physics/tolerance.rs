@@ -536,6 +536,36 @@ fn the_stick_slip_slides_of_seed_291_are_within_ten_tol() {
     assert_within_ten_tol("seed 291's slides through the pulse window", p, inputs, &reference, &[1e-5, 1e-6, 1e-7, 1e-8, 1e-9]);
 }
 
+/// Odd seed 691's case 29: a braking run in stick-slip on a steep smoothed
+/// brake (c1 = 13) whose J1, sliding backward, touches zero speed at
+/// 7.3974 s, is held 5 ms and slides on. At 1e-7 the sliding speed dipped to
+/// -2.8e-3 rad/s and back within 0.8 ms of a 10 ms step, between two of its
+/// samples: the stop went unseen, J1 slid on through zero, and the run
+/// ended 58 tol off. The sampled dip is searched now (`engine::dip_crossing`).
+#[test]
+fn the_grazing_stop_of_seed_691_is_seen_at_every_tolerance() {
+    let mut p = drive_line(
+        LoadCase::BrakingAtFullSpeed,
+        Direction::Opening,
+        DriveLaw::SquirrelCage,
+        [0.036352620099767446, 0.13917742765514565, 5.932118266025112, 0.006105950840988682, -15.29341759265421, 3.8434675086269445, 12.948682847863004, 5.0],
+        false,
+    );
+    p.motor = movable_bridge_powertrain::model::params::MotorData { mst: 2.0819398357994925, mbd: 2.6092105207998815, sb: 0.8564294551742098, sn: 0.03, b0: 2.9777999283510495, b1: -1.074629950570301 };
+    p.brake = movable_bridge_powertrain::model::params::BrakeData { law: BrakeLaw::Smoothed, mmax: 8.681794367140151, mhold: 3.576756446040438, c1: 13.024459982711729, c2: 3.465508505978124, normalize: true };
+    let inputs = Inputs { drive_torque: 14.536326767611385, ..Inputs::default() };
+    let held_near = |tol: f64| {
+        let mut s = Simulation::new(p, 0.0, Some(tol), inputs).unwrap();
+        events_to(&mut s, 7.45).iter().any(|e| matches!(e, Event::BrakeHeld { t, .. } if (t - 7.397415).abs() < 1e-5))
+    };
+    assert!(held_near(1e-12), "test premise: the reference is held at 7.3974 s");
+    for tol in [1e-5, 1e-6, 1e-7, 1e-8, 1e-9] {
+        assert!(held_near(tol), "tol {tol:e}: the stop at 7.3974 s unseen");
+    }
+    let reference = run(p, inputs, 1e-12);
+    assert_within_ten_tol("seed 691's grazing stop", p, inputs, &reference, &[1e-5, 1e-6, 1e-7, 1e-8, 1e-9]);
+}
+
 /// The events of a run up to `t`.
 fn events_to(s: &mut Simulation, t: f64) -> Vec<Event> {
     let mut ev = Vec::new();
