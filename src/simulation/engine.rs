@@ -531,8 +531,11 @@ impl<S: Stepper<N>> Integration<S> {
 
     /// The earliest switching function that turns negative inside the step.
     /// A switch that provably stays positive over the step is skipped; each of
-    /// the others is sampled at `EVENT_SAMPLES` points of the step, so a
-    /// crossing and back within less than that fraction of a step goes unseen.
+    /// the others is sampled at `EVENT_SAMPLES` points of the step, and a dip
+    /// that the samples show is searched for its lowest point (a crossing
+    /// and back between two samples). A crossing and back that the samples
+    /// do not show as a dip at all, within one interval of a monotone run of
+    /// samples, still goes unseen.
     fn locate_event(pt: &Powertrain, y: &State, dense: &S::Dense, tol: &Tolerance<N>) -> (f64, Option<Switch>) {
         let switches = pt.switches_to_watch(y);
         let (t0, t1) = (dense.t0(), dense.t1());
