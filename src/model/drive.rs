@@ -77,6 +77,14 @@ impl SquirrelCage {
     pub fn torque(&self, s: f64) -> f64 {
         self.b * s / (s * s + self.a1 * s + self.a0)
     }
+
+    /// The distance in slip from `s` to the curve's nearest pole, a root of
+    /// s^2 + a1 s + a0 (complex: |a1| < 2 sb): how far the law is analytic.
+    #[inline]
+    pub fn pole_distance(&self, s: f64) -> f64 {
+        let re = s + 0.5 * self.a1;
+        (re * re + (self.a0 - 0.25 * self.a1 * self.a1)).sqrt()
+    }
 }
 
 /// `floor(x)` is even: the rising flank of the triangle wave.
@@ -246,6 +254,22 @@ impl SlipRing {
 mod tests {
     use super::*;
     use crate::model::params::Parameters;
+
+    #[test]
+    fn the_pole_distance_is_the_distance_to_a_root_of_the_curves_denominator() {
+        let cage = SquirrelCage::from_data(&default_motor()).unwrap();
+        // The roots of s^2 + a1 s + a0, complex: re +- i im.
+        let (re, im) = (-0.5 * cage.a1, (cage.a0 - 0.25 * cage.a1 * cage.a1).sqrt());
+        // The denominator vanishes there: (re + i im)^2 + a1 (re + i im) + a0.
+        let (dr, di) = (re * re - im * im + cage.a1 * re + cage.a0, 2.0 * re * im + cage.a1 * im);
+        assert!(dr.abs() < 1e-12 && di.abs() < 1e-12, "{dr} {di}");
+        for s in [-2.0, 0.0, 0.3, 1.0, 3.0] {
+            let by_hand = ((s - re) * (s - re) + im * im).sqrt();
+            assert!((cage.pole_distance(s) - by_hand).abs() < 1e-14, "s = {s}");
+        }
+        // Nearest right above the pole, at its imaginary part.
+        assert!((cage.pole_distance(re) - im).abs() < 1e-15);
+    }
 
     fn default_motor() -> MotorData {
         Parameters::default().motor

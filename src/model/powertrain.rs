@@ -95,6 +95,20 @@ impl Drive {
         w1 * self.per_unit
     }
 
+    /// How long the law stays analytic along a speed `w1` that changes at
+    /// `dw1` [rad/s2]: the time to the nearest pole of the squirrel-cage
+    /// curve at that rate, to first order (infinite for the laws without
+    /// poles, and on the slip-ring's straight teeth).
+    #[inline]
+    pub fn analytic_reach(&self, branch: SlipRingBranch, w1: f64, dw1: f64) -> f64 {
+        let cage = match (self.law, branch) {
+            (DriveLaw::SquirrelCage, _) => &self.cage,
+            (DriveLaw::SlipRing, SlipRingBranch::Natural) => &self.ring.cage,
+            _ => return f64::INFINITY,
+        };
+        cage.pole_distance(1.0 - self.per_unit_speed(w1)) / (self.per_unit * dw1).abs()
+    }
+
     /// Md on the given slip-ring branch (ignored by the other laws).
     #[inline]
     pub fn torque(&self, branch: SlipRingBranch, w1: f64, external: f64) -> f64 {
@@ -398,6 +412,27 @@ impl Powertrain {
         d[E_LOAD] = ml * w2;
         d[E_DAMPER] = self.shaft.c * y[DTHETA] * y[DTHETA];
         d
+    }
+
+    /// How far in time the motion from `y` (slope `f`) stays analytic: the
+    /// motor's law's reach while it drives J1 (see `Drive::analytic_reach`).
+    #[inline(always)]
+    pub fn analytic_reach(&self, y: &State, f: &State) -> f64 {
+        if !self.has_analytic_reach() || self.modes.brake == BrakeMode::Stuck {
+            return f64::INFINITY;
+        }
+        self.drive.analytic_reach(self.modes.drive_branch, Self::w1(y), f[DTHETA] + f[W2])
+    }
+
+    /// Whether `analytic_reach` can be finite in the current modes: a
+    /// motor with a squirrel-cage curve (or a slip ring on it) that drives.
+    pub fn has_analytic_reach(&self) -> bool {
+        let curve = match self.drive.law {
+            DriveLaw::SquirrelCage => true,
+            DriveLaw::SlipRing => self.modes.drive_branch == SlipRingBranch::Natural,
+            DriveLaw::Constant | DriveLaw::External => false,
+        };
+        curve && !self.modes.emergency_stop
     }
 
     /// The edge of the pulse's window that a clipped brake's sliding speed

@@ -44,6 +44,13 @@ impl<const TO_EVENT: bool> OdeSystem<N> for ModeRhs<'_, TO_EVENT> {
     fn own_rate_bound(&self) -> f64 {
         self.0.own_rate_bound()
     }
+    #[inline]
+    fn analytic_reach(&self, y: &State, f: &State) -> f64 {
+        self.0.analytic_reach(y, f)
+    }
+    fn has_analytic_reach(&self) -> bool {
+        self.0.has_analytic_reach()
+    }
     fn project(&self, y: &mut State) {
         self.0.hold_invariants(y)
     }

@@ -24,6 +24,10 @@ pub(crate) const ERR_OLD_FLOOR: f64 = 1e-4;
 /// Its logarithm, `ERR_OLD_FLOOR.ln()` to the bit (a unit test checks).
 const LN_ERR_OLD_FLOOR: f64 = -9.210340371976182;
 
+/// The fraction of the solution's analytic reach (`OdeSystem::analytic_reach`)
+/// that an explicit step may span.
+pub(crate) const WITHIN_REACH: f64 = 0.5;
+
 /// Accepted steps in a row that must be held back (by stability or by the
 /// step bound) before the run counts as stiff: Hairer's 15 in DOPRI5.
 pub(crate) const STIFF_AFTER: u16 = 15;
@@ -85,6 +89,10 @@ pub struct StepControl {
     /// itself. Infinite when not known (unstarted, restored from a
     /// snapshot), so that the rate is then asked: the same steps either way.
     pub rate_bound: f64,
+    /// `OdeSystem::has_analytic_reach`, asked at the (re)start; true when
+    /// not known (unstarted, restored from a snapshot): the reach is then
+    /// asked, and where it is infinite the steps are the same either way.
+    pub reach_bounded: bool,
 }
 
 impl StepControl {
@@ -100,6 +108,7 @@ impl StepControl {
             bound_by_h_max: false,
             watch: StiffnessWatch::default(),
             rate_bound: f64::INFINITY,
+            reach_bounded: true,
         }
     }
 
@@ -126,7 +135,9 @@ impl StepControl {
             Some(hh) => hh.abs().min(h_max).copysign(hh),
             None => hinit(sys, tol, t, y, &f, order, h_max, &mut stats),
         };
-        (StepControl { h, h_max, stats, rate_bound: sys.own_rate_bound(), ..Self::unstarted(h_max) }, f)
+        let h = h.abs().min(WITHIN_REACH * sys.analytic_reach(y, &f)).copysign(h);
+        let reach_bounded = sys.has_analytic_reach();
+        (StepControl { h, h_max, stats, rate_bound: sys.own_rate_bound(), reach_bounded, ..Self::unstarted(h_max) }, f)
     }
 
     /// The step to try next from `t`, unless it has shrunk below the rounding
@@ -138,6 +149,18 @@ impl StepControl {
             Err(StepError::StepSizeUnderflow { t, h })
         } else {
             Ok(h)
+        }
+    }
+
+    /// Hold the next trial step to `WITHIN_REACH` of the solution's analytic
+    /// reach from the point just reached (`OdeSystem::analytic_reach`).
+    #[inline(always)]
+    pub(crate) fn stay_within_reach<const N: usize>(&mut self, sys: &impl super::OdeSystem<N>, y: &SVector<f64, N>, f: &SVector<f64, N>) {
+        if self.reach_bounded {
+            let reach = sys.analytic_reach(y, f);
+            if reach < f64::INFINITY {
+                self.cap(WITHIN_REACH * reach);
+            }
         }
     }
 
@@ -267,7 +290,7 @@ impl StepControl {
         }
         let ln_err_old = if err_old == ERR_OLD_FLOOR { LN_ERR_OLD_FLOOR } else { err_old.ln() };
         let watch = StiffnessWatch { held, free };
-        *self = StepControl { h, h_max: self.h_max, err_old, ln_err_old, last_rejected, stats, bound_by_h_max, watch, rate_bound: f64::INFINITY };
+        *self = StepControl { h, h_max: self.h_max, err_old, ln_err_old, last_rejected, stats, bound_by_h_max, watch, rate_bound: f64::INFINITY, reach_bounded: true };
         Ok(())
     }
 }

@@ -453,6 +453,21 @@ pub trait OdeSystem<const N: usize> {
     fn own_rate_bound(&self) -> f64 {
         f64::INFINITY
     }
+    /// How far in time the solution from `y` (slope `f`) stays analytic, as
+    /// far as the system knows it (a law's complex poles); infinite by
+    /// default. The explicit pairs hold their steps to a fraction of it
+    /// (`control::WITHIN_REACH`): beyond the reach of the solution's Taylor
+    /// series their error estimates say nothing, and accepted steps whose
+    /// error was far above them.
+    fn analytic_reach(&self, _y: &SVector<f64, N>, _f: &SVector<f64, N>) -> f64 {
+        f64::INFINITY
+    }
+    /// Whether `analytic_reach` can be finite anywhere in the current
+    /// system (one mode), asked at each (re)start: where it cannot, the
+    /// pairs do not ask it on every step. False by default.
+    fn has_analytic_reach(&self) -> bool {
+        false
+    }
     /// Put `y` back on what the system holds exactly fixed (the implicit
     /// pair calls it on every new point); by default nothing.
     fn project(&self, _y: &mut SVector<f64, N>) {}

@@ -566,6 +566,30 @@ fn the_grazing_stop_of_seed_691_is_seen_at_every_tolerance() {
     assert_within_ten_tol("seed 691's grazing stop", p, inputs, &reference, &[1e-5, 1e-6, 1e-7, 1e-8, 1e-9]);
 }
 
+/// Odd seed 1453's case 55: a closing squirrel-cage opening from the
+/// supports whose J1 runs down through standstill and breakdown. Its curve
+/// `b s / (s^2 + a1 s + a0)` has complex poles at slip 0.45 +- 0.42i, which
+/// the slip passed 0.64 from at about 3.5 per second: the motion's Taylor
+/// series reached 0.18 s there. DOP853 took a step of 0.41 s at 1e-7 with
+/// its 5th-order estimate at 42 and the blend at 0.22 times the target,
+/// and a true error 600 times it (34 tol in the end). The pairs now stay
+/// within half the law's analytic reach (`OdeSystem::analytic_reach`).
+#[test]
+fn the_steps_stay_within_the_squirrel_cage_curves_reach_in_seed_1453() {
+    let mut p = drive_line(
+        LoadCase::OpeningFromClosed,
+        Direction::Closing,
+        DriveLaw::SquirrelCage,
+        [0.3414587490910716, 0.6085704481651769, 0.39678209512331625, 0.10557516646123959, 12.226191559161585, 1.8225452142150045, 3.7964223201289022, -15.0],
+        false,
+    );
+    p.motor = movable_bridge_powertrain::model::params::MotorData { mst: 1.4649025076987563, mbd: 2.1077246778283807, sb: 0.6166969199196668, sn: 0.03, b0: 14.200818487917966, b1: -1.6746632867539324 };
+    p.brake = movable_bridge_powertrain::model::params::BrakeData { law: BrakeLaw::Constant, mmax: 14.71816402445842, mhold: 5.723925557040276, c1: 2.9135856106977926, c2: 0.4755860788836574, normalize: true };
+    let inputs = Inputs { drive_torque: -17.961499123265163, ..Inputs::default() };
+    let reference = run(p, inputs, 1e-12);
+    assert_within_ten_tol("seed 1453's run through breakdown", p, inputs, &reference, &[1e-5, 1e-6, 1e-7, 1e-8, 1e-9]);
+}
+
 /// The events of a run up to `t`.
 fn events_to(s: &mut Simulation, t: f64) -> Vec<Event> {
     let mut ev = Vec::new();
