@@ -69,6 +69,9 @@ pub(super) const SETTLE_LIMIT: usize = 16;
 const EVENT_SAMPLES: usize = 8;
 /// Events in a row without the time moving before a run is declared stuck.
 pub(super) const STALL_LIMIT: u32 = 64;
+/// Most steps of the pair from a step's start to an event inside it
+/// (`Integration::step_to_event`) before the interpolant's state stands.
+const STEPS_TO_EVENT: usize = 8;
 /// Most located extrema of the twist kept per step.
 pub(super) const MAX_CANDIDATES: usize = 8;
 
@@ -527,13 +530,22 @@ impl<S: Stepper<N>> Integration<S> {
         let mut stepper = S::restart(self.tol, &rhs, start, y0, self.h_max, Some(end - start), self.stepper.stats());
         stepper.set_h(end - start);
         let mut dense = self.seg.dense;
-        stepper.step_into(&rhs, &mut dense).ok()?;
-        // start + (end - start) rounds to within an ulp or two of end.
-        if (stepper.t() - end).abs() > 8.0 * f64::EPSILON * end.abs() {
-            return None;
+        // As many steps as the pair's own control takes to get there: where
+        // it refuses the one step to the event (odd seed 2345's window edge
+        // at 1e-9: 2.1 times the target), the interpolant of the long step
+        // that it had accepted past the event was off by 40 times the error
+        // before it.
+        let close = |t: f64| (t - end).abs() <= 8.0 * f64::EPSILON * end.abs();
+        for _ in 0..STEPS_TO_EVENT {
+            stepper.step_into(&rhs, &mut dense).ok()?;
+            if close(stepper.t()) {
+                self.stepper = stepper;
+                return Some(stepper.y());
+            }
+            // end - t rounds to land within an ulp or two of end.
+            stepper.set_h(stepper.h().min(end - stepper.t()));
         }
-        self.stepper = stepper;
-        Some(stepper.y())
+        None
     }
 
     /// The earliest switching function that turns negative inside the step.

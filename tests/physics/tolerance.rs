@@ -590,6 +590,28 @@ fn the_steps_stay_within_the_squirrel_cage_curves_reach_in_seed_1453() {
     assert_within_ten_tol("seed 1453's run through breakdown", p, inputs, &reference, &[1e-5, 1e-6, 1e-7, 1e-8, 1e-9]);
 }
 
+/// Odd seed 2345's case 13: a braking run whose sliding speed leaves the
+/// smoothed pulse's window at 0.4757 s. At 1e-9 DOP853 had accepted a long
+/// step past that edge (its blend at 0.48 of the target, its 5th-order
+/// estimate at 78), and refused the one step to the edge itself (2.1): the
+/// state there came from the long step's interpolant, 40 times the error
+/// before it, and the peak ended 10.9 tol off. Now the pair takes as many
+/// steps as its control wants to reach the edge (`engine::step_to_event`).
+#[test]
+fn the_state_at_seed_2345s_window_edge_comes_from_steps() {
+    let mut p = drive_line(
+        LoadCase::BrakingAtFullSpeed,
+        Direction::Opening,
+        DriveLaw::Constant,
+        [0.08890586315991923, 0.13059384388852677, 17.497187081008388, 0.15806462435476823, 23.74956405976007, 12.910544319264151, 14.358806895939523, 0.0],
+        false,
+    );
+    p.brake = movable_bridge_powertrain::model::params::BrakeData { law: BrakeLaw::Smoothed, mmax: 14.050383359676038, mhold: 16.001708442466764, c1: 2.4982452544089395, c2: 0.8999486079486627, normalize: true };
+    let inputs = Inputs { drive_torque: -17.38866112018943, ..Inputs::default() };
+    let reference = run(p, inputs, 1e-12);
+    assert_within_ten_tol("seed 2345's window edge", p, inputs, &reference, &[1e-5, 1e-6, 1e-7, 1e-8, 1e-9]);
+}
+
 /// The events of a run up to `t`.
 fn events_to(s: &mut Simulation, t: f64) -> Vec<Event> {
     let mut ev = Vec::new();
