@@ -437,14 +437,16 @@ impl Powertrain {
 
     /// The edge of the pulse's window that a clipped brake's sliding speed
     /// must cross first from `y` (continuity): a single level, which the
-    /// samples see crossed, unlike the window as a whole. Inside the window
-    /// already, the window's own switch, which is due.
+    /// samples see crossed, unlike the window as a whole. Exactly on an
+    /// edge (a mode entered there), that edge, on its boundary: the flow
+    /// decides whether it is due. Inside the window already, the window's
+    /// own switch, which is due.
     fn pulse_start_from(&self, y: &State) -> Switch {
         let (va, vb) = self.pulse_window();
         let v = self.sliding_speed(y);
-        if v < va {
+        if v <= va {
             Switch::PulseStartsRising
-        } else if v > vb {
+        } else if v >= vb {
             Switch::PulseStartsFalling
         } else {
             Switch::PulseStarts

@@ -606,7 +606,11 @@ impl<S: Stepper<N>> Integration<S> {
     /// them and come back (a grazing crossing: J1 touching zero speed): where
     /// the samples show a dip (a sample below both neighbours, or at an end
     /// of the step a slope that turns), its lowest point is searched and, if
-    /// negative, the crossing on its way down is the event.
+    /// negative, the crossing on its way down is the event. A dip is seen
+    /// one sample after its lowest sample: where another switch crosses
+    /// plainly in between, that crossing ends the step first, and the dip,
+    /// if it crossed earlier, is missed (a coincidence of two switches
+    /// within two samples).
     fn sample_switches(pt: &Powertrain, dense: &S::Dense, active: &[Switch], ga: &mut [f64], resolution: &[f64]) -> (f64, Option<Switch>) {
         let (t0, t1) = (dense.t0(), dense.t1());
         let sample_time = |j: usize| if j == EVENT_SAMPLES { t1 } else { t0 + (t1 - t0) * (j as f64 / EVENT_SAMPLES as f64) };
@@ -685,7 +689,6 @@ impl<S: Stepper<N>> Integration<S> {
     /// below zero by more than the switch's `resolution` (shallower, it is
     /// the integration's own noise: a mode just entered on the switch's
     /// boundary would flip back and forth there), or there is no dip.
-    #[cold]
     #[inline(never)]
     fn dip_crossing(
         mut g: impl FnMut(f64) -> f64,

@@ -58,7 +58,9 @@ impl Exchange {
         let peak = r.magnitude("peakSpringTorque")?;
         let peak_time = r.finite("peakTime")?;
         let impact_energy = r.magnitude("impact energy")?;
-        let stalled = r.count(f64::from(super::engine::STALL_LIMIT + 1), "stalled event iterations")? as u32;
+        // Past the limit the event iteration refuses, but an importer may
+        // still call it and take the state: any count reads back.
+        let stalled = r.count(f64::from(u32::MAX), "stalled event iterations")? as u32;
         let switched = r.b("last mode change flag")?;
         let last_switch_time = r.finite("last mode change")?;
         if !switched && last_switch_time != 0.0 {
@@ -146,6 +148,17 @@ mod tests {
         // The snapshots covered the clipped, the sliding and the held brake.
         assert!(seen.iter().any(|m| m.brake_clipped) && seen.iter().any(|m| !m.brake_clipped && m.brake != BrakeMode::Stuck));
         assert!(seen.iter().any(|m| m.brake == BrakeMode::Stuck), "{seen:?}");
+    }
+
+    #[test]
+    fn a_run_past_the_chattering_limit_still_reads_back() {
+        // The event iteration refuses past STALL_LIMIT, but an importer may
+        // call it again (the count grows) and take the state then.
+        let p = braking();
+        let mut ex = Exchange::new(p, 0.0, Inputs::default(), &mut |_| {}).unwrap();
+        ex.stalled = super::super::engine::STALL_LIMIT + 5;
+        let back = Exchange::deserialize(&bytes(&ex), &p).expect("own state");
+        assert_eq!(back.stalled, ex.stalled);
     }
 
     #[test]
