@@ -1,6 +1,7 @@
 //! The step-size control every pair shares: the trial step and its underflow
 //! test, Hairer's PI controller with the accept/reject bookkeeping, the
-//! (re)start, and the watch on stiffness. A pair only computes a trial step
+//! (re)start, the watch on stiffness, and the hold within the solution's
+//! analytic reach. A pair only computes a trial step
 //! and its error norm; what happens to `h` next is decided here, once.
 
 use super::common::{hinit, sanitize_h_max};
