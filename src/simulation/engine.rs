@@ -75,6 +75,36 @@ const STEPS_TO_EVENT: usize = 8;
 /// Most located extrema of the twist kept per step.
 pub(super) const MAX_CANDIDATES: usize = 8;
 
+/// Which dip the samples of a switch that has stayed positive may show, at
+/// sample `j` (see `Integration::dip_crossing`): a few comparisons, on every
+/// sample of a switch that is sampled at all. At most one holds: the first
+/// sample has no sample before it, and the last checks its end only where
+/// the sample before it is no dip.
+#[derive(Clone, Copy)]
+enum DipShape {
+    /// Sample j-1 is below both its neighbours.
+    BelowBoth,
+    /// g rises to the first sample: a dip right after t0 if it falls there.
+    AfterStart,
+    /// g falls to the last sample: a dip right before t1 if it rises there.
+    BeforeEnd,
+}
+
+impl DipShape {
+    #[inline(always)]
+    fn of(j: usize, g_before: f64, g_a: f64, g_b: f64) -> Option<DipShape> {
+        if g_a > 0.0 && g_before > g_a && g_b >= g_a {
+            Some(DipShape::BelowBoth)
+        } else if j == 1 && g_a > 0.0 && g_b >= g_a {
+            Some(DipShape::AfterStart)
+        } else if j == EVENT_SAMPLES && g_a >= g_b && g_b > 0.0 {
+            Some(DipShape::BeforeEnd)
+        } else {
+            None
+        }
+    }
+}
+
 /// The interpolant's mechanical components only (theta, phi2, dtheta, w2),
 /// the work integrals left zero: all that a switching function reads
 /// (`Powertrain::switch_value`'s contract), at half the cost of `eval`.
@@ -593,7 +623,7 @@ impl<S: Stepper<N>> Integration<S> {
         // How deep a dip between samples must go to be a crossing: the
         // integration's own resolution of each switch, from the error weights
         // at the step's start (cold: most steps end before here).
-        let weights = tol.abs + y.abs() * tol.rel;
+        let weights = tol.weights_at(y);
         let mut resolution = [0.0; 8];
         for (r, &s) in resolution.iter_mut().zip(&active[..n]) {
             *r = pt.switch_resolution(s, &weights);
@@ -651,9 +681,9 @@ impl<S: Stepper<N>> Integration<S> {
                     if first.is_none_or(|(tf, _)| root < tf) {
                         first = Some((root, s));
                     }
-                } else if Self::may_dip(j, g_before[i], ga[i], gb) {
+                } else if let Some(shape) = DipShape::of(j, g_before[i], ga[i], gb) {
                     let times = (sample_time(j.saturating_sub(2)), ta, tb);
-                    if let Some(root) = Self::dip_crossing(g, j, (g_before[i], ga[i], gb), times, resolution[i]) {
+                    if let Some(root) = Self::dip_crossing(g, shape, (g_before[i], ga[i], gb), times, resolution[i]) {
                         if first.is_none_or(|(tf, _)| root < tf) {
                             first = Some((root, s));
                         }
@@ -669,30 +699,17 @@ impl<S: Stepper<N>> Integration<S> {
         (t1, None)
     }
 
-    /// Whether the samples up to `j` may show a dip of a switch that has
-    /// stayed positive (see `dip_crossing`): a few comparisons, on every
-    /// sample of a switch that is sampled at all.
-    #[inline(always)]
-    fn may_dip(j: usize, g_before: f64, g_a: f64, g_b: f64) -> bool {
-        let below_both = g_before > g_a && g_b >= g_a;
-        let rises_from_start = j == 1 && g_b >= g_a;
-        let falls_to_end = j == EVENT_SAMPLES && g_a >= g_b && g_b > 0.0;
-        g_a > 0.0 && (below_both || rises_from_start) || falls_to_end
-    }
-
-    /// A crossing of `g` on its way into a dip that the samples up to `j`
-    /// show, all of them positive: values `(g_before, g_a, g_b)` at times
-    /// `(t_before, t_a, t_b)` (`g_before` NaN at the first sample). A dip at
-    /// sample j-1 (below both neighbours), at the step's start (g rising to
-    /// the first sample, falling right after t0) or at its end (falling to
-    /// t1, rising right before it). None when the dip's lowest point is not
+    /// A crossing of `g` on its way into a dip of the `shape` that the
+    /// samples show, all of them positive: values `(g_before, g_a, g_b)` at
+    /// times `(t_before, t_a, t_b)`. At the step's start or end a probe
+    /// confirms the slope that turns. None when the dip's lowest point is not
     /// below zero by more than the switch's `resolution` (shallower, it is
     /// the integration's own noise: a mode just entered on the switch's
     /// boundary would flip back and forth there), or there is no dip.
     #[inline(never)]
     fn dip_crossing(
         mut g: impl FnMut(f64) -> f64,
-        j: usize,
+        shape: DipShape,
         (g_before, g_a, g_b): (f64, f64, f64),
         (t_before, t_a, t_b): (f64, f64, f64),
         resolution: f64,
@@ -700,16 +717,12 @@ impl<S: Stepper<N>> Integration<S> {
         // A probe a thousandth of a sample interval inside an end: which
         // way g goes there.
         let probe = 1e-3 * (t_b - t_a);
-        let mut dip = None;
-        if g_before > g_a && g_a > 0.0 && g_b >= g_a {
-            dip = Some((t_before, g_before, t_b));
-        } else if j == 1 && g_b >= g_a && g_a > 0.0 && g(t_a + probe) < g_a {
-            dip = Some((t_a, g_a, t_b));
-        }
-        if dip.is_none() && j == EVENT_SAMPLES && g_a >= g_b && g_b > 0.0 && g(t_b - probe) < g_b {
-            dip = Some((t_a, g_a, t_b));
-        }
-        let (from, g_from, to) = dip?;
+        let (from, g_from, to) = match shape {
+            DipShape::BelowBoth => (t_before, g_before, t_b),
+            DipShape::AfterStart if g(t_a + probe) < g_a => (t_a, g_a, t_b),
+            DipShape::BeforeEnd if g(t_b - probe) < g_b => (t_a, g_a, t_b),
+            DipShape::AfterStart | DipShape::BeforeEnd => return None,
+        };
         let (t_low, g_low) = lowest_point(&mut g, from, to);
         (g_low < -resolution).then(|| root_bracket(g, from, t_low, g_from, g_low).hi)
     }

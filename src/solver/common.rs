@@ -209,7 +209,8 @@ pub(crate) fn h_norm<const N: usize>(tol: &Tolerance<N>, h: f64, jac: &nalgebra:
 /// Hairer's stage estimate it sees a fast real eigenvalue whose component
 /// is slaved to the others (the stage differences then hardly point along it).
 pub(crate) fn spectral_bound<const N: usize>(tol: &Tolerance<N>, jac: &nalgebra::SMatrix<f64, N, N>, y: &SVector<f64, N>) -> f64 {
-    let weight = |i: usize| tol.abs[i] + tol.rel * y[i].abs();
+    let weights = tol.weights_at(y);
+    let weight = |i: usize| weights[i];
     let mut rho2: f64 = 0.0;
     for i in (0..N).filter(|&i| tol.in_norm[i]) {
         let mut row = 0.0;

@@ -487,6 +487,13 @@ pub struct Tolerance<const N: usize> {
     pub in_norm: [bool; N],
 }
 
+impl<const N: usize> Tolerance<N> {
+    /// The error weights at one point `y`: `abs[i] + rel * |y_i|`.
+    pub fn weights_at(&self, y: &SVector<f64, N>) -> SVector<f64, N> {
+        self.abs + y.abs() * self.rel
+    }
+}
+
 /// Work counters, for benchmarks and step budgets.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct Stats {
