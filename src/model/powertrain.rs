@@ -607,9 +607,8 @@ impl Powertrain {
     /// where it cannot tell (a hold switch under a motor's speed-dependent law).
     #[inline]
     pub fn switch_stays_positive(&self, s: Switch, range: impl Fn(&[(usize, f64)]) -> (f64, f64)) -> bool {
-        let sign = if self.modes.brake == BrakeMode::Backward { -1.0 } else { 1.0 };
-        let sliding = || range(&[(DTHETA, sign), (W2, sign)]);
-        let shaft = || range(&[(THETA, self.shaft.k), (DTHETA, self.shaft.c)]);
+        let sliding = || range(&self.switch_gradient(Switch::BrakeStops));
+        let shaft = || range(&self.switch_gradient(Switch::LiftOff));
         match s {
             Switch::BrakeStops => sliding().0 > 0.0,
             Switch::PulseEnds => {
@@ -640,8 +639,7 @@ impl Powertrain {
             // while the deck rises below its supports).
             Switch::Landing => range(&[(PHI2, 1.0)]).0 > 0.0 || range(&[(W2, 1.0)]).0 > 0.0,
             Switch::DriveBranchUp | Switch::DriveBranchDown => {
-                let per_unit = self.drive.per_unit;
-                let (lo, hi) = range(&[(DTHETA, per_unit), (W2, per_unit)]);
+                let (lo, hi) = range(&self.switch_gradient(s));
                 let (b_lo, b_hi) = self.drive.ring.branch_bounds(self.modes.drive_branch);
                 if s == Switch::DriveBranchUp { b_hi + BRANCH_MARGIN - hi > 0.0 } else { lo - (b_lo - BRANCH_MARGIN) > 0.0 }
             }
@@ -650,24 +648,28 @@ impl Powertrain {
 
     /// The smallest change of switching function `s` that the integration
     /// resolves, from `weights`, the error weights of the state components
-    /// (absolute plus relative at the state): the switch's gradient against
-    /// them. Every switch is a combination of at most two components (a
-    /// hold switch of the shaft torque's: J1 is held, the motor's torque
-    /// constant); a dip of the switch below zero by less than this is noise
-    /// of the integration, not a crossing.
+    /// (absolute plus relative at the state): the switch's gradient
+    /// (`switch_gradient`) against them. A dip of the switch below zero by
+    /// less than this is noise of the integration, not a crossing.
     pub fn switch_resolution(&self, s: Switch, weights: &State) -> f64 {
+        self.switch_gradient(s).iter().map(|&(i, w)| (w * weights[i]).abs()).sum()
+    }
+
+    /// The state components a switching function is a combination of, with
+    /// their weights: the sliding speed, the shaft torque (a hold switch's:
+    /// J1 held, the motor's torque constant), phi2, the per-unit speed.
+    #[inline(always)]
+    fn switch_gradient(&self, s: Switch) -> [(usize, f64); 2] {
         let sign = if self.modes.brake == BrakeMode::Backward { -1.0 } else { 1.0 };
-        let SpringDamper { k, c } = self.shaft;
         let per_unit = self.drive.per_unit;
-        let gradient = match s {
+        match s {
             Switch::BrakeStops | Switch::PulseEnds | Switch::PulseStarts | Switch::PulseStartsRising | Switch::PulseStartsFalling => {
                 [(DTHETA, sign), (W2, sign)]
             }
-            Switch::HoldExceededForward | Switch::HoldExceededBackward | Switch::LiftOff => [(THETA, k), (DTHETA, c)],
+            Switch::HoldExceededForward | Switch::HoldExceededBackward | Switch::LiftOff => [(THETA, self.shaft.k), (DTHETA, self.shaft.c)],
             Switch::Landing => [(PHI2, 1.0), (W2, 0.0)],
             Switch::DriveBranchUp | Switch::DriveBranchDown => [(DTHETA, per_unit), (W2, per_unit)],
-        };
-        gradient.iter().map(|&(i, w)| (w * weights[i]).abs()).sum()
+        }
     }
 
     /// The smoothed brake's window of positive torque (empty for the others).
