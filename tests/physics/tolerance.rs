@@ -4,7 +4,7 @@
 //! within 10 tol, at 1e-5, 1e-7 and 1e-9, over random valid parameter sets of
 //! every load case and law. The reference is the same run at the tightest
 //! tolerance the FMU accepts, 1e-12, which converges to it (checked here
-//! too: 1e-11 and 1e-12 agree far inside the bounds).
+//! too: a run with ten times its local target agrees far inside the bounds).
 //!
 //! Its own seed (`TOLERANCE_SEED=<n>`, `TOLERANCE_CASES=<n>` explore others).
 //!
@@ -170,6 +170,18 @@ fn diagnose(case: u64, p: &Parameters, tol: f64, a: &Run, reference: &Run) -> St
     )
 }
 
+/// The tolerance whose local error target is ten times the reference's.
+/// It is 1e-11 unless the reference's target sits on the stepper's floor
+/// (`Simulation::LOCAL_TOLERANCE_FLOOR`, reached at 1e-12 by drive lines
+/// that remember more than 40 periods): there 1e-11 runs on the floor too,
+/// the same run to the bit, and a check against it could not fail.
+fn decade_looser_than_the_reference(p: &Parameters) -> f64 {
+    let target = |rel: f64| Simulation::local_tolerance(p, rel, None, false);
+    // Far above the floor the target is proportional to the tolerance.
+    let per_unit_tolerance = target(1e-5) / 1e-5;
+    10.0 * target(1e-12) / per_unit_tolerance
+}
+
 #[test]
 fn global_error_stays_within_ten_times_the_tolerance() {
     let env = |k: &str| std::env::var(k).ok().and_then(|s| s.parse::<u64>().ok());
@@ -181,10 +193,12 @@ fn global_error_stays_within_ten_times_the_tolerance() {
     for case in 0..cases {
         let (p, inputs) = random_set(&mut rng);
         let reference = run(p, inputs, 1e-12);
-        // The reference has converged: one decade looser agrees with it far
-        // inside the tightest bound.
-        let check = error_in_tol(&run(p, inputs, 1e-11), &reference, 1e-9);
-        assert!(check < 1.0, "case {case}: reference not converged ({check:.2} x 1e-9) for {p:?}");
+        // The reference has converged: a run with ten times its local target
+        // agrees with it far inside the tightest bound (to 1e-9, or to the
+        // looser run's own 10 tol where its tolerance is above 1e-10).
+        let looser = decade_looser_than_the_reference(&p);
+        let check = error_in_tol(&run(p, inputs, looser), &reference, 1.0);
+        assert!(check < (10.0 * looser).max(1e-9), "case {case}: reference not converged ({check:.2e} against a run at {looser:.1e}) for {p:?}");
         for (i, &tol) in tols.iter().enumerate() {
             let a = run(p, inputs, tol);
             let e = error_in_tol(&a, &reference, tol);
