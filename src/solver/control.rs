@@ -94,6 +94,11 @@ pub struct StepControl {
     /// not known (unstarted, restored from a snapshot): the reach is then
     /// asked, and where it is infinite the steps are the same either way.
     pub reach_bounded: bool,
+    /// The analytic reach where the next step starts, as `stay_within_reach`
+    /// found it at the end of the last; None when not known (started,
+    /// restored: it is then asked of the system at that point, the same
+    /// value to the bit, so a snapshot need not carry it).
+    pub reach_at_start: Option<f64>,
 }
 
 impl StepControl {
@@ -110,6 +115,7 @@ impl StepControl {
             watch: StiffnessWatch::default(),
             rate_bound: f64::INFINITY,
             reach_bounded: true,
+            reach_at_start: None,
         }
     }
 
@@ -154,13 +160,28 @@ impl StepControl {
     }
 
     /// Hold the next trial step to `WITHIN_REACH` of the solution's analytic
-    /// reach from the point just reached (`OdeSystem::analytic_reach`).
+    /// reach (`OdeSystem::analytic_reach`) where that step will end, as the
+    /// step just taken, from `(y0, f0)` to `(y1, f1)`, says it goes. The
+    /// reach shrinks as the motion speeds up toward the curve's poles, and
+    /// is taken to shrink on by the same factor over the next step: held
+    /// to half the reach where it started, a step of seed 2017's run (the
+    /// tolerance test's generator) ended at 0.59 of the reach there, with a
+    /// true error 25 times the target (14 tol at 1e-7).
     #[inline(always)]
-    pub(crate) fn stay_within_reach<const N: usize>(&mut self, sys: &impl super::OdeSystem<N>, y: &SVector<f64, N>, f: &SVector<f64, N>) {
+    pub(crate) fn stay_within_reach<const N: usize>(
+        &mut self,
+        sys: &impl super::OdeSystem<N>,
+        (y0, f0): (&SVector<f64, N>, &SVector<f64, N>),
+        (y1, f1): (&SVector<f64, N>, &SVector<f64, N>),
+    ) {
         if self.reach_bounded {
-            let reach = sys.analytic_reach(y, f);
+            let start = self.reach_at_start.unwrap_or_else(|| sys.analytic_reach(y0, f0));
+            let reach = sys.analytic_reach(y1, f1);
+            self.reach_at_start = Some(reach);
             if reach < f64::INFINITY {
-                self.cap(WITHIN_REACH * reach);
+                // A start at rest (an infinite reach) and growth leave it as it is.
+                let shrink = if start < f64::INFINITY { (reach / start).min(1.0) } else { 1.0 };
+                self.cap(WITHIN_REACH * reach * shrink);
             }
         }
     }
@@ -291,7 +312,7 @@ impl StepControl {
         }
         let ln_err_old = if err_old == ERR_OLD_FLOOR { LN_ERR_OLD_FLOOR } else { err_old.ln() };
         let watch = StiffnessWatch { held, free };
-        *self = StepControl { h, h_max: self.h_max, err_old, ln_err_old, last_rejected, stats, bound_by_h_max, watch, rate_bound: f64::INFINITY, reach_bounded: true };
+        *self = StepControl { h, h_max: self.h_max, err_old, ln_err_old, last_rejected, stats, bound_by_h_max, watch, rate_bound: f64::INFINITY, reach_bounded: true, reach_at_start: None };
         Ok(())
     }
 }

@@ -391,7 +391,7 @@ impl<const N: usize> Dop853<N> {
 
             if self.ctl.judge(&CONTROL, err, h) {
                     let k13 = self.rhs(sys, t1, &y1)?;
-                    self.ctl.stay_within_reach(sys, &y1, &k13);
+                    self.ctl.stay_within_reach(sys, (&y, &k1), (&y1, &k13));
                     // Hairer's stiffness test: k13 - k12 = f(y1) - f(y12) ~ J (y1 - y12).
                     let h_lambda = if self.ctl.stiffness_test_due() {
                         common::h_lambda(&self.tol, h, &k13, &k12, &y1, &y12)

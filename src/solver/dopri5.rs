@@ -162,7 +162,7 @@ impl<const N: usize> Dopri5<N> {
             let err = common::rms(&self.tol, &e, &y, &y1);
 
             if self.ctl.judge(&CONTROL, err, h) {
-                self.ctl.stay_within_reach(sys, &y1, &k7);
+                self.ctl.stay_within_reach(sys, (&y, &k1), (&y1, &k7));
                 // Hairer's stiffness test: k7 - k6 = f(y1) - f(y6) ~ J (y1 - y6).
                 let h_lambda = if self.ctl.stiffness_test_due() {
                     common::h_lambda(&self.tol, h, &k7, &k6, &y1, &y6)

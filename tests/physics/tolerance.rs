@@ -604,6 +604,31 @@ fn the_steps_stay_within_the_squirrel_cage_curves_reach_in_seed_1453() {
     assert_within_ten_tol("seed 1453's run through breakdown", p, inputs, &reference, &[1e-5, 1e-6, 1e-7, 1e-8, 1e-9]);
 }
 
+/// Odd seed 2017's case 38: a squirrel-cage opening whose deck lifts off
+/// at 0.67 s while J1, light against the deck, slows from 15 to 11 rad/s
+/// within 0.07 s, toward the curve's poles (slip 0.25 +- 0.23i). A step of
+/// DOP853 held to half the analytic reach where it started ended at 0.59 of
+/// the reach where it ended (the motion sped up on the way), with a true
+/// error 25 times the target; the run ended 14.2 tol off at 1e-7. Now the
+/// next step is held to half the reach extrapolated to its end
+/// (`control::StepControl::stay_within_reach`).
+#[test]
+fn the_steps_stay_within_the_reach_at_their_ends_in_seed_2017() {
+    let mut p = drive_line(
+        LoadCase::OpeningFromClosed,
+        Direction::Opening,
+        DriveLaw::SquirrelCage,
+        [0.03210296117513592, 0.07902975618950236, 0.6086700061386296, 0.005692279697081012, 11.486628304661608, 1.654036835444499, 22.42403385619645, -15.0],
+        false,
+    );
+    p.motor = movable_bridge_powertrain::model::params::MotorData { mst: 0.8223635721153996, mbd: 2.9159849833631246, sb: 0.3394302300679807, sn: 0.03, b0: 1.2462143115442426, b1: -2.5821607781843574 };
+    p.brake = movable_bridge_powertrain::model::params::BrakeData { law: BrakeLaw::Constant, mmax: 16.411061636190748, mhold: 2.82159633101824, c1: 2.6103061542326045, c2: 0.05185912595973626, normalize: true };
+    let inputs = Inputs { drive_torque: 0.7963828607079613, ..Inputs::default() };
+    let reference = run(p, inputs, 1e-12);
+    assert!(reference.values.2.abs() > 1.0 && reference.values.3 > 20.0, "test premise: J1 runs fast and the deck swings ({:?})", reference.values);
+    assert_within_ten_tol("seed 2017's run toward the curve's poles", p, inputs, &reference, &[1e-5, 1e-6, 1e-7, 1e-8, 1e-9]);
+}
+
 /// Odd seed 2345's case 13: a braking run whose sliding speed leaves the
 /// smoothed pulse's window at 0.4757 s. At 1e-9 DOP853 had accepted a long
 /// step past that edge (its blend at 0.48 of the target, its 5th-order
