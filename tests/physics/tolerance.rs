@@ -56,6 +56,11 @@
 //!   third hold on the local target takes the memory factor's floor, a
 //!   hundredth, whatever the run's declared length
 //!   (`Simulation::MEMORY_PERIODS`; the set has its own tests below).
+//! - Steps beyond the analytic reach of the squirrel-cage curve (seeds
+//!   1453 and 2017, 34 and 14 tol at 1e-7): DOP853's estimates say nothing
+//!   there; the pairs now hold each step to half the reach, extrapolated
+//!   to the step's end (`control::StepControl::stay_within_reach`; both
+//!   sets have their own tests below).
 //! - A clipped brake whose sliding speed passed through the pulse's whole
 //!   window between two samples (seed 249, 3.4e6 tol at 1e-7): the window
 //!   switch stayed positive at every sample; now the edge the speed must
