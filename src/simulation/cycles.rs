@@ -29,10 +29,14 @@ pub(super) const STICK_SLIP_FROM_HOLD: u32 = 3;
 /// 1e-7 / 1e-9 (4.0 / 0.69 / 2.5 from the first).
 pub(super) const BOUNCING_FROM_LANDING: u32 = 1;
 /// Swings of the twist in a row (half periods, extremum to extremum) that
-/// keep their size from which the shaft counts as in a self-excited cycle:
-/// three periods, so that a swing pumped once by a change of load or of
-/// the motor's branch is a transient, not a cycle.
+/// keep their size from which a lightly damped shaft counts as in a
+/// self-excited cycle: three periods, so that a swing pumped once by a
+/// change of load or of the motor's branch is a transient, not a cycle.
 pub(super) const CYCLE_FROM_SWINGS: u32 = 6;
+/// The fewest such swings: one period. A single pump's swing loses more
+/// than its keep in the next half period, so two in a row were pumped
+/// twice.
+const CYCLE_FROM_SWINGS_AT_LEAST: u32 = 2;
 /// A swing smaller than this fraction of the largest twist the run has
 /// reached is not counted (nor does it break a count): its timing errors
 /// weigh that much less against the run's speeds.
@@ -50,7 +54,7 @@ pub(super) struct Cycles {
     pub(super) extrema: u32,
     pub(super) last_extremum: f64,
     pub(super) last_swing: f64,
-    /// Swings in a row, up to `CYCLE_FROM_SWINGS`, that kept their size.
+    /// Swings in a row, up to `swings_needed`, that kept their size.
     pub(super) lasting_swings: u32,
     /// The twist rate where the last step ended: a step whose end has the
     /// other sign holds an extremum.
@@ -59,13 +63,31 @@ pub(super) struct Cycles {
     /// before: it lost less than half of what the shaft's damping takes from
     /// a free swing, `exp(-1 / (2 memory_periods))` a half period.
     keep: f64,
+    /// Swings in a row that keep their size from which the shaft counts as
+    /// in a cycle: as many as outlast the drive line's memory (over
+    /// `2 memory_periods` half periods a free swing loses all but 1/e of
+    /// its size), from `CYCLE_FROM_SWINGS_AT_LEAST` to `CYCLE_FROM_SWINGS`.
+    /// A well-damped line forgets within a period, and a cycle that keeps
+    /// swinging there is told in one: seed 2117 of the tolerance test, a
+    /// squirrel-cage motor against the closed deck that falls over its
+    /// breakdown and whips J1 back every 1.4 s (memory 0.99 periods), was
+    /// recognised only after its third whip and ended 11.6 tol off at 1e-5
+    /// (4.1 from the second swing).
+    swings_needed: u32,
 }
 
 impl Cycles {
     /// A run that starts with the twist rate `rate`, on the data `params`.
     pub(super) fn new(params: &Parameters, rate: f64) -> Self {
         let keep = (-0.25 / params.memory_periods()).exp();
-        Cycles { brake_holds: 0, landings: 0, extrema: 0, last_extremum: 0.0, last_swing: 0.0, lasting_swings: 0, rate, keep }
+        // NaN data (refused before any run) would give the most swings.
+        let outlasting = (2.0 * params.memory_periods()).ceil();
+        let swings_needed = if outlasting < f64::from(CYCLE_FROM_SWINGS) {
+            (outlasting as u32).max(CYCLE_FROM_SWINGS_AT_LEAST)
+        } else {
+            CYCLE_FROM_SWINGS
+        };
+        Cycles { brake_holds: 0, landings: 0, extrema: 0, last_extremum: 0.0, last_swing: 0.0, lasting_swings: 0, rate, keep, swings_needed }
     }
 
     /// Whether the run is in cycles of any kind: from then on for good.
@@ -73,7 +95,7 @@ impl Cycles {
     pub(super) fn sustained(&self) -> bool {
         self.brake_holds >= STICK_SLIP_FROM_HOLD
             || self.landings >= BOUNCING_FROM_LANDING
-            || self.lasting_swings >= CYCLE_FROM_SWINGS
+            || self.lasting_swings >= self.swings_needed
     }
 
     /// The brake has held once more; whether the run is in cycles from now on.
@@ -199,6 +221,18 @@ fn rate_root(slope: impl Fn(f64) -> f64, a: f64, b: f64, ra: f64, rb: f64) -> f6
 mod tests {
     use super::*;
     use std::f64::consts::FRAC_PI_4;
+
+    #[test]
+    fn the_swings_that_tell_a_cycle_outlast_the_memory() {
+        let d = Parameters::default();
+        // memory_periods = sqrt(k max(J1, J2)) / (pi c): pick c for each memory.
+        let with_memory = |m: f64| Parameters { c: (d.k * d.j1.max(d.j2)).sqrt() / (std::f64::consts::PI * m), ..d };
+        for (memory, needed) in [(0.3, 2), (0.99, 2), (1.01, 3), (1.5, 3), (2.4, 5), (2.6, 6), (40.0, 6)] {
+            let p = with_memory(memory);
+            assert!((p.memory_periods() - memory).abs() < 1e-12 * memory);
+            assert_eq!(Cycles::new(&p, 0.0).swings_needed, needed, "memory {memory} periods");
+        }
+    }
 
     #[test]
     fn two_steps_of_false_position_place_a_sinusoids_extremum() {

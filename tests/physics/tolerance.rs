@@ -79,6 +79,9 @@
 //!   event. From the sixth swing of the twist in a row that keeps its size
 //!   the run takes the floor's target too (`simulation::cycles`; the set
 //!   has its own tests below).
+//!   A drive line that forgets within a period tells such a cycle from
+//!   two swings (seed 2117's relaxation cycle, 11.6 tol at 1e-5 when told
+//!   after six; its own test below).
 //!
 //! The test prints, for the worst set at each tolerance and for every miss,
 //! its laws, pair, steps, points on RODAS4, periods, damping ratio and
@@ -439,7 +442,9 @@ fn self_excited_set() -> (Parameters, Inputs) {
 /// Under the damping's memory the cycle's phase drifted: 4.4 / 20 / 18 tol
 /// at 1e-9 / 1e-10 / 1e-11, and 18 at 1e-9 after a change of rounding
 /// alone. From its sixth swing in a row that keeps its size
-/// (`cycles::CYCLE_FROM_SWINGS`) the run steps to the floor's target.
+/// (`cycles::CYCLE_FROM_SWINGS`; since seed 2117's test below, from the
+/// second, as the drive line forgets within 0.86 periods) the run steps to
+/// the floor's target.
 /// 1e-10 is asserted too, since the old target missed there: the errors fall
 /// in proportion to the tolerance towards the reference (1.1e-9 at 1e-10,
 /// 9.9e-11 at 1e-11 in w1), so the reference is not what is measured.
@@ -463,16 +468,18 @@ fn a_self_excited_cycle_tightens_the_target_and_a_snapshot_keeps_the_count() {
     let mut a = Simulation::new(p, 0.0, Some(1e-7), inputs).unwrap();
     let loose = a.local_target();
     assert!((loose - 1e-7 * 0.1).abs() <= 1e-20, "the data's target: {loose:e}");
-    // The second swing ends at 0.48 s: counted, not yet recognised.
-    assert_eq!(events_to(&mut a, 0.5), []);
+    // The second swing that keeps its size ends at 0.48 s (this drive line
+    // forgets within 0.86 periods, so two tell the cycle): at 0.45 s one
+    // is counted, the cycle not yet recognised.
+    assert_eq!(events_to(&mut a, 0.45), []);
     assert_eq!(a.local_target(), loose);
     let mut bytes = Vec::new();
     a.serialize(&mut bytes);
     let mut b = Simulation::deserialize(&bytes, &p).expect("own state");
     for s in [&mut a, &mut b] {
-        // Recognised at the sixth swing that keeps its size (near 1 s), once, and logged.
+        // Recognised at the second swing that keeps its size, once, and logged.
         let events = events_to(s, 1.5);
-        assert!(matches!(events[..], [Event::Cycles { t, kind: CycleKind::SelfExcited }] if (0.9..1.2).contains(&t)), "{events:?}");
+        assert!(matches!(events[..], [Event::Cycles { t, kind: CycleKind::SelfExcited }] if (0.45..0.5).contains(&t)), "{events:?}");
         assert!((s.local_target() - 1e-7 * 0.1 * 1e-2).abs() <= 1e-22, "target {:e} at 1.5 s", s.local_target());
         assert_eq!(events_to(s, 4.0), []);
     }
@@ -632,6 +639,37 @@ fn the_steps_stay_within_the_reach_at_their_ends_in_seed_2017() {
     let reference = run(p, inputs, 1e-12);
     assert!(reference.values.2.abs() > 1.0 && reference.values.3 > 20.0, "test premise: J1 runs fast and the deck swings ({:?})", reference.values);
     assert_within_ten_tol("seed 2017's run toward the curve's poles", p, inputs, &reference, &[1e-5, 1e-6, 1e-7, 1e-8, 1e-9]);
+}
+
+/// Odd seed 2117's case 10: a relaxation cycle with no event. A closing
+/// squirrel-cage motor against the deck on its supports creeps up its
+/// stable branch as the shaft winds up, falls over its breakdown, whips J1
+/// back within 0.3 s and creeps again, every 1.4 s. The slow branch
+/// forgets errors, but the cycle's phase does not, and the run ends inside
+/// a whip. Recognised after six swings (the third whip, 5.29 s), it ended
+/// 11.6 tol off at 1e-5; this drive line forgets within a period (memory
+/// 0.99 periods), so two swings tell the cycle now, at 2.60 s
+/// (`cycles::Cycles`).
+#[test]
+fn a_relaxation_cycle_of_seed_2117_is_told_within_a_period() {
+    let mut p = drive_line(
+        LoadCase::OpeningFromClosed,
+        Direction::Closing,
+        DriveLaw::SquirrelCage,
+        [0.012070481183383039, 0.04192201266246865, 3.4110135906560384, 0.12101290333172704, -17.982509750375854, 13.803638081423754, 2.861677787426146, 5.0],
+        false,
+    );
+    p.motor = movable_bridge_powertrain::model::params::MotorData { mst: 0.9070362739354443, mbd: 9.927191345561196, sb: 0.15785842998834154, sn: 0.03, b0: 14.229286207124987, b1: -0.1277308469254066 };
+    p.brake = movable_bridge_powertrain::model::params::BrakeData { law: BrakeLaw::Constant, mmax: 1.0598711493134727, mhold: 1.2052538709435594, c1: 4.301580685068228, c2: 1.9928541064543706, normalize: true };
+    let inputs = Inputs { drive_torque: 10.920433692927219, ..Inputs::default() };
+    let mut s = Simulation::new(p, 0.0, Some(1e-12), inputs).expect("valid parameters");
+    let cycles: Vec<Event> = events_to(&mut s, T_END).into_iter().filter(|e| matches!(e, Event::Cycles { .. })).collect();
+    assert!(
+        matches!(cycles[..], [Event::Cycles { t, kind: CycleKind::SelfExcited }] if t < 3.0),
+        "a cycle with no event, to be told before its third whip ({cycles:?})"
+    );
+    let reference = run(p, inputs, 1e-12);
+    assert_within_ten_tol("seed 2117's relaxation cycle", p, inputs, &reference, &[1e-5, 1e-6, 1e-7, 1e-8, 1e-9]);
 }
 
 /// Odd seed 2345's case 13: a braking run whose sliding speed leaves the
