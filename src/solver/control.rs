@@ -28,6 +28,14 @@ const LN_ERR_OLD_FLOOR: f64 = -9.210340371976182;
 /// The fraction of the solution's analytic reach (`OdeSystem::analytic_reach`)
 /// that an explicit step may span.
 pub(crate) const WITHIN_REACH: f64 = 0.5;
+/// The least factor by which one step is taken to shrink the reach (a
+/// motion straight at a pole shrinks it by a third a step). The reach is a
+/// distance over a rate, and from a start where the rate passes through
+/// zero its fall has no bound: carried on whole it would cut the next step
+/// to a sliver, in the limit below the rounding of t. Falls down to this
+/// floor are real: seed 725 of the tolerance test needs one below 0.2
+/// (18.6 tol at 1e-9 with the floor there, 5.0 at this one).
+const REACH_SHRINK_FLOOR: f64 = 0.05;
 
 /// Accepted steps in a row that must be held back (by stability or by the
 /// step bound) before the run counts as stiff: Hairer's 15 in DOPRI5.
@@ -95,7 +103,7 @@ pub struct StepControl {
     /// asked, and where it is infinite the steps are the same either way.
     pub reach_bounded: bool,
     /// The analytic reach where the next step starts, as `stay_within_reach`
-    /// found it at the end of the last; None when not known (started,
+    /// found it at the end of the last; None when not known ((re)started,
     /// restored: it is then asked of the system at that point, the same
     /// value to the bit, so a snapshot need not carry it).
     pub reach_at_start: Option<f64>,
@@ -163,10 +171,10 @@ impl StepControl {
     /// reach (`OdeSystem::analytic_reach`) where that step will end, as the
     /// step just taken, from `(y0, f0)` to `(y1, f1)`, says it goes. The
     /// reach shrinks as the motion speeds up toward the curve's poles, and
-    /// is taken to shrink on by the same factor over the next step: held
-    /// to half the reach where it started, a step of seed 2017's run (the
-    /// tolerance test's generator) ended at 0.59 of the reach there, with a
-    /// true error 25 times the target (14 tol at 1e-7).
+    /// is taken to shrink on by the same factor over the next step (at
+    /// least `REACH_SHRINK_FLOOR`): held to half the reach where it started,
+    /// a step ends at up to the whole reach at its end (`fixtures::PoleAhead`),
+    /// and DOP853's estimate then failed (tests/physics/tolerance.rs, seed 2017).
     #[inline(always)]
     pub(crate) fn stay_within_reach<const N: usize>(
         &mut self,
@@ -175,13 +183,15 @@ impl StepControl {
         (y1, f1): (&SVector<f64, N>, &SVector<f64, N>),
     ) {
         if self.reach_bounded {
-            let start = self.reach_at_start.unwrap_or_else(|| sys.analytic_reach(y0, f0));
+            let reach_start = self.reach_at_start.unwrap_or_else(|| sys.analytic_reach(y0, f0));
             let reach = sys.analytic_reach(y1, f1);
             self.reach_at_start = Some(reach);
-            if reach < f64::INFINITY {
+            let bound = WITHIN_REACH * reach;
+            // Most steps stay far inside the reach: the shrink cannot cut them.
+            if self.h.abs() > bound * REACH_SHRINK_FLOOR {
                 // A start at rest (an infinite reach) and growth leave it as it is.
-                let shrink = if start < f64::INFINITY { (reach / start).min(1.0) } else { 1.0 };
-                self.cap(WITHIN_REACH * reach * shrink);
+                let shrink = if reach_start < f64::INFINITY { (reach / reach_start).clamp(REACH_SHRINK_FLOOR, 1.0) } else { 1.0 };
+                self.cap(bound * shrink);
             }
         }
     }

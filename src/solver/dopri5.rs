@@ -210,6 +210,15 @@ mod tests {
     }
 
     #[test]
+    fn steps_end_within_half_the_reach_at_their_ends() {
+        // Held to half the reach where they start, the steps toward the
+        // pole end at the reach (ratio 1); the shrink of the last step
+        // carried on holds them near half of it.
+        let worst = step_over_reach_at_its_end::<Dopri5<1>>();
+        assert!(worst < 0.62, "a step ended at {worst:.2} of the reach at its end");
+    }
+
+    #[test]
     fn tableau_is_consistent_and_5th_order() {
         // Row sums equal the nodes; b satisfies the quadrature conditions to order 5
         // and b_hat = b - e to order 4 (independent of the coded integrator).

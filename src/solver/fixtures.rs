@@ -37,6 +37,38 @@ pub(crate) fn tol<const N: usize>(rel: f64, abs: f64) -> Tolerance<N> {
     Tolerance { rel, abs: SVector::<f64, N>::repeat(abs), in_norm: [true; N] }
 }
 
+/// y' = y^2, y(0) = 1: y = 1 / (1 - t), whose pole at t = 1 lies
+/// `1 / y = y / f` ahead of every point: the analytic reach, known exactly.
+pub(crate) struct PoleAhead;
+impl OdeSystem<1> for PoleAhead {
+    fn rhs(&self, _t: f64, y: &SVector<f64, 1>) -> SVector<f64, 1> {
+        SVector::<f64, 1>::new(y[0] * y[0])
+    }
+    fn analytic_reach(&self, y: &SVector<f64, 1>, f: &SVector<f64, 1>) -> f64 {
+        y[0] / f[0]
+    }
+    fn has_analytic_reach(&self) -> bool {
+        true
+    }
+}
+
+/// The largest ratio of a step to the reach at its end, over the steps
+/// after the first two, of a run of `S` on `PoleAhead` up to t = 0.999 at a
+/// tolerance so loose that the reach, not the error, bounds the steps.
+pub(crate) fn step_over_reach_at_its_end<S: Stepper<1>>() -> f64 {
+    let mut s = S::restart(tol(1e-1, 1e-1), &PoleAhead, 0.0, SVector::<f64, 1>::new(1.0), f64::INFINITY, None, Stats::default());
+    let (mut steps, mut worst) = (0, 0.0f64);
+    while s.t() < 0.999 {
+        let d = s.step(&PoleAhead).expect("step failed");
+        steps += 1;
+        if steps > 2 {
+            worst = worst.max((d.t1() - d.t0()) / (1.0 - d.t1()));
+        }
+    }
+    assert!(steps > 10, "{steps} steps: the reach does not bound them");
+    worst
+}
+
 /// Integrate to exactly `t_end` by cutting the last step (as a caller
 /// would: set h, the controller then resumes from there).
 pub(crate) fn integrate<const N: usize, S: Stepper<N>, F: OdeSystem<N>>(

@@ -180,9 +180,13 @@ fn diagnose(case: u64, p: &Parameters, tol: f64, a: &Run, reference: &Run) -> St
 
 /// The tolerance whose local error target is ten times the reference's.
 /// It is 1e-11 unless the reference's target sits on the stepper's floor
-/// (`Simulation::LOCAL_TOLERANCE_FLOOR`, reached at 1e-12 by drive lines
-/// that remember more than 40 periods): there 1e-11 runs on the floor too,
-/// the same run to the bit, and a check against it could not fail.
+/// (`Simulation::LOCAL_TOLERANCE_FLOOR`), as it does at 1e-12 for drive
+/// lines that remember more than 4 periods; from 40 periods on 1e-11 runs
+/// on the floor too, the same run to the bit, and a check against it could
+/// not fail. Not covered: a run in self-sustained cycles targets a
+/// hundredth of that from the cycles' onset, so there every tolerance from
+/// 1e-10 down runs on the floor, and the reference is only ten times
+/// tighter than the 1e-9 run.
 fn decade_looser_than_the_reference(p: &Parameters) -> f64 {
     let target = |rel: f64| Simulation::local_tolerance(p, rel, None, false);
     // Far above the floor the target is proportional to the tolerance.
@@ -203,7 +207,9 @@ fn global_error_stays_within_ten_times_the_tolerance() {
         let reference = run(p, inputs, 1e-12);
         // The reference has converged: a run with ten times its local target
         // agrees with it far inside the tightest bound (to 1e-9, or to the
-        // looser run's own 10 tol where its tolerance is above 1e-10).
+        // looser run's own 10 tol where its tolerance is above 1e-10; if the
+        // error is proportional to the target, the reference's is then a
+        // tenth of that, at most 11 % of the bound at 1e-9).
         let looser = decade_looser_than_the_reference(&p);
         let check = error_in_tol(&run(p, inputs, looser), &reference, 1.0);
         assert!(check < (10.0 * looser).max(1e-9), "case {case}: reference not converged ({check:.2e} against a run at {looser:.1e}) for {p:?}");
