@@ -174,8 +174,8 @@ impl fmt::Display for Event {
                     ),
                     CycleKind::SelfExcited => (
                         "shaft swings on its own from t = ",
-                        "six swings in a row keep their size: the motor's torque rises with its speed faster \
-                         than the damping takes out",
+                        "its swings keep their size for longer than the damping remembers: the motor's torque \
+                         rises with its speed faster than the damping takes out",
                     ),
                 };
                 write!(

@@ -299,8 +299,9 @@ SELF_EXCITED = {"J1": 0.019484245225576954, "J2": 0.11263973297568335, "k": 24.7
 
 def test_a_self_excited_swing_is_logged_once_where_it_is_recognised(fmu):
     """The run tells the engineer why it steps to a tighter target from
-    some point on: one logEvents line, at the sixth swing that kept its
-    size (near 1 s), through the importer's logger."""
+    some point on: one logEvents line, at the second swing that kept its
+    size (0.48 s: this drive line forgets within 0.86 periods, so two tell
+    the cycle), through the importer's logger."""
     s = Slave(fmu, logging_on=True)
     s.fmu.setInteger([s.vr["direction"], s.vr["drive"]], [2, 2])
     s.fmu.setBoolean([s.vr["preloaded"]], [False])
@@ -312,7 +313,7 @@ def test_a_self_excited_swing_is_logged_once_where_it_is_recognised(fmu):
     swings = [m for m in lines if "shaft swings on its own" in m]
     assert len(swings) == 1, lines
     t = float(re.search(r"from t = (\S+) s", swings[0]).group(1))
-    assert 0.9 < t < 1.2 and "hundredth of its error target" in swings[0], swings
+    assert 0.45 < t < 0.5 and "hundredth of its error target" in swings[0], swings
     assert not any("deck" in m or "brake" in m for m in lines), "the swing is no mode change"
     w1, = s.real("w1")
     assert -2.5 < w1 < 5.0, w1
