@@ -486,6 +486,13 @@ mod tests {
     }
 
     #[test]
+    fn a_run_restored_where_the_reach_cuts_its_steps_goes_on_alike() {
+        // Fails if the restored controller took the reach at its start as
+        // unbounded instead of asking it again (tried).
+        assert_restored_toward_the_pole_goes_on_alike::<Dop853<1>>();
+    }
+
+    #[test]
     fn tableau_is_consistent_and_8th_order_on_quadrature() {
         let rows: [(f64, &[f64]); 14] = [
             (C2, &[A21]),

@@ -219,6 +219,13 @@ mod tests {
     }
 
     #[test]
+    fn a_run_restored_where_the_reach_cuts_its_steps_goes_on_alike() {
+        // Fails if the restored controller took the reach at its start as
+        // unbounded instead of asking it again (tried).
+        assert_restored_toward_the_pole_goes_on_alike::<Dopri5<1>>();
+    }
+
+    #[test]
     fn tableau_is_consistent_and_5th_order() {
         // Row sums equal the nodes; b satisfies the quadrature conditions to order 5
         // and b_hat = b - e to order 4 (independent of the coded integrator).

@@ -1,6 +1,6 @@
 //! Test problems with known solutions, shared by the tests of every pair.
 
-use super::{DenseOutput, OdeSystem, Stats, Stepper, Tolerance};
+use super::{DenseOutput, OdeSystem, Persist, Stats, Stepper, Tolerance, WordSink, WordSource};
 use nalgebra::SVector;
 use std::f64::consts::PI;
 
@@ -67,6 +67,44 @@ pub(crate) fn step_over_reach_at_its_end<S: Stepper<1>>() -> f64 {
     }
     assert!(steps > 10, "{steps} steps: the reach does not bound them");
     worst
+}
+
+/// A snapshot's words, in memory.
+#[derive(Default)]
+pub(crate) struct Words(pub Vec<f64>, pub usize);
+impl WordSink for Words {
+    fn put(&mut self, x: f64) {
+        self.0.push(x)
+    }
+}
+impl WordSource for Words {
+    fn next(&mut self) -> Result<f64, &'static str> {
+        let x = self.0.get(self.1).copied().ok_or("data ends early")?;
+        self.1 += 1;
+        Ok(x)
+    }
+}
+
+/// A run of `S` on `PoleAhead` (as `step_over_reach_at_its_end`, where the
+/// reach cuts every step) saved after a few steps and restored into a new
+/// stepper goes on bit for bit: the reach at the next step's start, which
+/// the controller keeps and a snapshot does not, is asked again.
+pub(crate) fn assert_restored_toward_the_pole_goes_on_alike<S: Stepper<1> + Persist + PartialEq + std::fmt::Debug>()
+where
+    S::Dense: PartialEq + std::fmt::Debug,
+{
+    let t = tol(1e-1, 1e-1);
+    let mut a = S::restart(t, &PoleAhead, 0.0, SVector::<f64, 1>::new(1.0), f64::INFINITY, None, Stats::default());
+    for _ in 0..4 {
+        a.step(&PoleAhead).expect("step failed");
+    }
+    let mut words = Words::default();
+    a.save(&mut words);
+    let mut b = S::unstarted(t, 0.0, SVector::<f64, 1>::zeros(), f64::INFINITY);
+    b.restore(&mut words).expect("own words");
+    for _ in 0..6 {
+        assert_eq!(a.step(&PoleAhead), b.step(&PoleAhead));
+    }
 }
 
 /// Integrate to exactly `t_end` by cutting the last step (as a caller
