@@ -456,8 +456,11 @@ impl<S: Stepper<N>> Integration<S> {
             }
             let (end, pending, start) = (seg.end, seg.pending, seg.dense.t0());
             let mut y = if pending.is_none() && end == self.stepper.t() { self.stepper.y() } else { seg.dense.eval(end) };
-            if pending.is_some_and(Self::restarts_from_a_step) && end > start {
-                y = self.step_to_event(start, end).unwrap_or(y);
+            let mut end = end;
+            if let Some(s) = pending.filter(|&s| Self::restarts_from_a_step(s) && end > start) {
+                if let Some((t, y_step)) = self.step_to_event(s, start, end, t_end) {
+                    (end, y) = (t, y_step);
+                }
             }
             self.pt.hold_invariants(&mut y);
             Self::commit(&mut self.peak, &mut self.peak_time, k, self.t, &self.seg, end, &y);
@@ -540,15 +543,17 @@ impl<S: Stepper<N>> Integration<S> {
         matches!(s, Switch::PulseEnds | Switch::PulseStarts | Switch::PulseStartsRising | Switch::PulseStartsFalling)
     }
 
-    /// The state at `end`, an event inside the step under way that started
-    /// at `start`, from one step of the explicit pair from `start` to `end`;
-    /// the run takes over that stepper (its work counts in the statistics,
-    /// and the run restarts at the event anyway). None on a stiff stretch,
-    /// or where the pair would not take that step as it stands (its own
-    /// bounds cut it short): then the interpolant's state stands.
+    /// The time and state of the crossing of switch `s` located at `end`,
+    /// inside the step under way that started at `start`, from steps of
+    /// the explicit pair from `start` to `end` (or a moment on, where its
+    /// state there has not crossed yet, up to `t_end`); the run takes over
+    /// that stepper (its work counts in the statistics, and the run
+    /// restarts at the event anyway). None on a stiff stretch, or where the
+    /// pair would not take those steps as they stand (its own bounds cut
+    /// them short): then the interpolant's state stands.
     #[cold]
     #[inline(never)]
-    fn step_to_event(&mut self, start: f64, end: f64) -> Option<State> {
+    fn step_to_event(&mut self, s: Switch, start: f64, end: f64, t_end: f64) -> Option<(f64, State)> {
         // A stretch on RODAS4 is stiff: the explicit pair that a restart
         // begins with may not take that step stably (the steep brake's
         // window edges cost 12 % more trying).
@@ -565,12 +570,40 @@ impl<S: Stepper<N>> Integration<S> {
         // at 1e-9: 2.1 times the target), the interpolant of the long step
         // that it had accepted past the event was off by 40 times the error
         // before it.
-        let close = |t: f64| (t - end).abs() <= 8.0 * f64::EPSILON * end.abs();
+        let close = |t: f64, end: f64| (t - end).abs() <= 8.0 * f64::EPSILON * end.abs();
+        let mut end = end;
+        let mut moved = false;
         for _ in 0..STEPS_TO_EVENT {
             stepper.step_into(&rhs, &mut dense).ok()?;
-            if close(stepper.t()) {
-                self.stepper = stepper;
-                return Some(stepper.y());
+            if close(stepper.t(), end) {
+                let y = stepper.y();
+                let g = self.pt.switch_value(s, &y);
+                if g <= 0.0 {
+                    self.stepper = stepper;
+                    return Some((end, y));
+                }
+                // The step's state has not crossed yet: the interpolant put
+                // the crossing early by its own error, which either sign
+                // takes (half of the window edges). Applied there, the new
+                // mode's own switch would be due at once and flip it back,
+                // and the step after the restart would find the edge again
+                // a moment later: two restarts for nothing. The crossing is
+                // a moment on, at the switch's rate along the flow (one
+                // more step, once, and not past the communication point
+                // `t_end`, where `advance` must end).
+                if moved {
+                    return None;
+                }
+                let eta = 1e-3 * (end - start);
+                let rate = (self.pt.switch_value(s, &(y + rhs.rhs(end, &y) * eta)) - g) / eta;
+                if !(rate < 0.0) {
+                    return None;
+                }
+                end += (1.5 * g / -rate).max(4.0 * f64::EPSILON * end.abs());
+                if end > t_end {
+                    return None;
+                }
+                moved = true;
             }
             // end - t rounds to land within an ulp or two of end.
             stepper.set_h(stepper.h().min(end - stepper.t()));
@@ -760,5 +793,71 @@ impl<S: Stepper<N>> Integration<S> {
 
     pub(super) fn outputs(&self) -> Outputs {
         Outputs::of(&self.pt, &self.y, self.peak, self.peak_time)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::params::BrakeLaw;
+    use crate::LoadCase;
+
+    /// Every window edge that a run on `S` meets in smoothed braking runs
+    /// (pulses soft and sharp, J1 light and heavy) at `tol`: the located
+    /// time, and where the step to it hands over its state with the
+    /// switch's value there. Each edge is taken on a clone as the run
+    /// reaches it; the run goes on as it would.
+    fn window_edges<S: Stepper<N> + Clone>(tol: f64) -> Vec<(Switch, f64, f64, f64)> {
+        let mut found = Vec::new();
+        for c in [0.3, 1.0, 3.0] {
+            for j1_factor in [0.5, 1.0, 2.0] {
+                let mut p = Parameters { load_case: LoadCase::BrakingAtFullSpeed, ..Parameters::default() };
+                (p.brake.law, p.brake.c1, p.brake.c2) = (BrakeLaw::Smoothed, c, c);
+                p.j1 *= j1_factor;
+                let mut run = Integration::<S>::new(p, 0.0, None, tol, Inputs::default()).unwrap();
+                let mut last = f64::NAN;
+                for i in 1..=3000 {
+                    run.advance(i as f64 * 1e-3, &mut |_| {}).unwrap();
+                    let (start, end) = (run.seg.dense.t0(), run.seg.end);
+                    // Once each: the communication points may fall short of it.
+                    let edge = run.seg.pending.filter(|&s| run.seg_live && end > start && end != last && Integration::<S>::restarts_from_a_step(s));
+                    last = end;
+                    if let Some(s) = edge {
+                        let mut ahead = run.clone();
+                        if let Some((t, y)) = ahead.step_to_event(s, start, end, f64::INFINITY) {
+                            found.push((s, end, t, ahead.pt.switch_value(s, &y)));
+                        }
+                        // A communication point right on the located edge is
+                        // met exactly, whatever the state there.
+                        let mut to_edge = run.clone();
+                        to_edge.advance(end, &mut |_| {}).unwrap();
+                        assert_eq!(to_edge.t, end, "advance to the located edge at {end}");
+                    }
+                }
+            }
+        }
+        found
+    }
+
+    /// The state that the step to a window edge hands over lies on or past
+    /// the edge, so that the mode it enters holds there. The interpolant
+    /// that located the edge is off by its own error, of either sign: where
+    /// the step's state had not crossed yet, the entered mode's own switch
+    /// was due at once and flipped it back, and the run met the edge again
+    /// a moment later (two restarts for nothing; 14 of the 22 edges here).
+    #[test]
+    fn the_state_at_a_window_edge_lies_past_it() {
+        let mut checked = 0;
+        let runs = [("DOPRI5", window_edges::<Switching<Dopri5<N>, N>>(1e-6)), ("DOP853", window_edges::<Switching<Dop853<N>, N>>(1e-10))];
+        for (pair, found) in runs {
+            for (s, located, t, g) in found {
+                assert!(g <= 0.0, "{pair} {s:?} located at {located}: the state at {t} has not crossed ({g:e})");
+                // Moved on, where it had to be, by what the interpolant's
+                // error accounts for, no more.
+                assert!(t >= located && t - located <= 1e-6 * located, "{pair} {s:?}: taken at {t}, located at {located}");
+                checked += 1;
+            }
+        }
+        assert!(checked >= 20, "{checked} window edges");
     }
 }
