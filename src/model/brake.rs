@@ -75,6 +75,10 @@ pub struct BrakeCurve {
     pub wn: f64,
     /// Multiplies B(v): Mmax / Bmax when normalised, else Mmax.
     pub scale: f64,
+    /// `1 / c1^2`, `1 / c2^2`: the squared distances of the pulse's branch
+    /// points from the real speeds under them (see `analytic_reach`).
+    pub inv_c1_sq: f64,
+    pub inv_c2_sq: f64,
 }
 
 impl BrakeCurve {
@@ -95,7 +99,27 @@ impl BrakeCurve {
                 }
             }
         };
-        BrakeCurve { law: b.law, mmax: b.mmax, c1: b.c1, c2: b.c2, wn, scale }
+        let (inv_c1_sq, inv_c2_sq) = (1.0 / (b.c1 * b.c1), 1.0 / (b.c2 * b.c2));
+        BrakeCurve { law: b.law, mmax: b.mmax, c1: b.c1, c2: b.c2, wn, scale, inv_c1_sq, inv_c2_sq }
+    }
+
+    /// How long the law stays analytic along a sliding speed `v` that
+    /// changes at `dv` [rad/s2]: the time to the nearest branch point of the
+    /// pulse at that rate, to first order. `atan z` branches at z = +-i, so
+    /// B(v) does at v = +-i/c1 and v = wn +- i/c2; infinite for the
+    /// constant law. Where the speed runs toward a steep flank (v -> 0 under
+    /// a sharp c1) the reach shrinks with it, and a step that spans it is
+    /// one whose error estimate no longer tells its error.
+    #[inline]
+    pub fn analytic_reach(&self, v: f64, dv: f64) -> f64 {
+        match self.law {
+            BrakeLaw::Constant => f64::INFINITY,
+            BrakeLaw::Smoothed => {
+                let from_zero = v * v + self.inv_c1_sq;
+                let from_wn = (v - self.wn) * (v - self.wn) + self.inv_c2_sq;
+                from_zero.min(from_wn).sqrt() / dv.abs()
+            }
+        }
     }
 
     /// The smooth (unclipped) formula: `scale * B(v)` or `Mmax`; may be negative.
@@ -155,6 +179,44 @@ mod window_tests {
         assert!(BrakeCurve::new(&b, 102.1).pulse_window().is_none());
         let b = BrakeData { law: BrakeLaw::Constant, ..b };
         assert!(BrakeCurve::new(&b, 102.1).pulse_window().is_none());
+    }
+
+    /// The pulse's slope over complex speeds, `(2/pi) (c1 / (1 + (c1 z)^2)
+    /// - c2 / (1 + (c2 (z - wn))^2))`, as the modulus of its two
+    /// denominators' product: zero exactly at the branch points of the atans.
+    fn slope_denominator(c1: f64, c2: f64, wn: f64, (x, y): (f64, f64)) -> f64 {
+        // |1 + (c w)^2| for w = u + i y: real 1 + c^2 (u^2 - y^2), imaginary 2 c^2 u y.
+        let one = |c: f64, u: f64| (1.0 + c * c * (u * u - y * y)).hypot(2.0 * c * c * u * y);
+        one(c1, x) * one(c2, x - wn)
+    }
+
+    #[test]
+    fn the_reach_is_the_time_to_the_nearest_branch_point_of_the_pulse() {
+        for (c1, c2) in [(1.0, 1.0), (10.0, 0.05), (0.05, 10.0), (600.0, 1.0)] {
+            let b = BrakeData { law: BrakeLaw::Smoothed, mmax: 19.11, mhold: 19.11, c1, c2, normalize: true };
+            let curve = BrakeCurve::new(&b, 102.1);
+            for v in [0.0, 0.3, 4.0, 51.05, 101.0, 102.1, 150.0] {
+                let dv = -120.0;
+                let radius = curve.analytic_reach(v, dv) * dv.abs();
+                // On the circle of that radius about v the slope has a pole,
+                // and 1 % inside it none: the denominator's least value on
+                // the circle (sampled, so only near zero) is far below its
+                // least value inside. A radius 1 % off either way fails.
+                let on = (0..100_000).map(|i| {
+                    let a = std::f64::consts::TAU * i as f64 / 100_000.0;
+                    slope_denominator(c1, c2, 102.1, (v + radius * a.cos(), radius * a.sin()))
+                });
+                let inside = (0..10_000).map(|i| {
+                    let a = std::f64::consts::TAU * i as f64 / 10_000.0;
+                    slope_denominator(c1, c2, 102.1, (v + 0.99 * radius * a.cos(), 0.99 * radius * a.sin()))
+                });
+                let (on, inside) = (on.fold(f64::INFINITY, f64::min), inside.fold(f64::INFINITY, f64::min));
+                assert!(on < 0.02 * inside, "c1 {c1} c2 {c2} v {v}: {on} on the circle, {inside} inside");
+            }
+        }
+        // The constant law is analytic everywhere.
+        let b = BrakeData { law: BrakeLaw::Constant, mmax: 19.11, mhold: 19.11, c1: 1.0, c2: 1.0, normalize: true };
+        assert_eq!(BrakeCurve::new(&b, 102.1).analytic_reach(3.0, -120.0), f64::INFINITY);
     }
 }
 

@@ -415,24 +415,48 @@ impl Powertrain {
     }
 
     /// How far in time the motion from `y` (slope `f`) stays analytic: the
-    /// motor's law's reach while it drives J1 (see `Drive::analytic_reach`).
+    /// motor's law's reach while it drives J1 (see `Drive::analytic_reach`),
+    /// the brake's after an emergency stop. The brake is applied only by
+    /// one (a snapshot is refused otherwise), so before it J1 is never held.
     #[inline(always)]
     pub fn analytic_reach(&self, y: &State, f: &State) -> f64 {
-        if !self.has_analytic_reach() || self.modes.brake == BrakeMode::Stuck {
+        if self.modes.emergency_stop {
+            return self.braking_reach(y, f);
+        }
+        if !self.drive_has_reach() {
             return f64::INFINITY;
         }
         self.drive.analytic_reach(self.modes.drive_branch, Self::w1(y), f[DTHETA] + f[W2])
     }
 
+    /// After an emergency stop the motor is off: the sliding brake's law's
+    /// reach (see `BrakeCurve::analytic_reach`), inside its pulse's window.
+    #[inline]
+    fn braking_reach(&self, y: &State, f: &State) -> f64 {
+        if !self.brake_has_reach() {
+            return f64::INFINITY;
+        }
+        self.brake.analytic_reach(self.sliding_speed(y), f[DTHETA] + f[W2])
+    }
+
     /// Whether `analytic_reach` can be finite in the current modes: a
-    /// motor with a squirrel-cage curve (or a slip ring on it) that drives.
+    /// motor with a squirrel-cage curve (or a slip ring on it) that drives,
+    /// or a smoothed brake that slides inside its window.
     pub fn has_analytic_reach(&self) -> bool {
-        let curve = match self.drive.law {
+        if self.modes.emergency_stop { self.brake_has_reach() } else { self.drive_has_reach() }
+    }
+
+    fn drive_has_reach(&self) -> bool {
+        match self.drive.law {
             DriveLaw::SquirrelCage => true,
             DriveLaw::SlipRing => self.modes.drive_branch == SlipRingBranch::Natural,
             DriveLaw::Constant | DriveLaw::External => false,
-        };
-        curve && !self.modes.emergency_stop
+        }
+    }
+
+    fn brake_has_reach(&self) -> bool {
+        let sliding = matches!(self.modes.brake, BrakeMode::Forward | BrakeMode::Backward);
+        sliding && !self.modes.brake_clipped && self.brake.law == BrakeLaw::Smoothed
     }
 
     /// The edge of the pulse's window that a clipped brake's sliding speed
@@ -760,5 +784,42 @@ impl Powertrain {
     pub fn stored_energy(&self, y: &State) -> f64 {
         let w1 = Self::w1(y);
         0.5 * self.j1 * w1 * w1 + 0.5 * self.j2 * y[W2] * y[W2] + 0.5 * self.shaft.k * y[THETA] * y[THETA]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// After an emergency stop the reach is the sliding brake's, read at
+    /// the sliding speed (either direction) and the rate of w1, inside the
+    /// smoothed pulse's window only; before it, the motor's (its own tests
+    /// in `drive`). `has_analytic_reach` says so exactly where it is finite.
+    #[test]
+    fn a_sliding_smoothed_brake_bounds_the_reach() {
+        for law in [BrakeLaw::Smoothed, BrakeLaw::Constant] {
+            let mut p = Parameters { load_case: crate::LoadCase::BrakingAtFullSpeed, ..Parameters::default() };
+            p.brake.law = law;
+            let (mut pt, mut y) = Powertrain::new(&p, Loads::default()).unwrap();
+            pt.apply_emergency_stop(&y);
+            for (brake, w1) in [(BrakeMode::Forward, 4.0), (BrakeMode::Backward, -4.0), (BrakeMode::Stuck, 0.0)] {
+                for brake_clipped in [false, true] {
+                    pt.modes.brake = brake;
+                    pt.modes.brake_clipped = brake_clipped;
+                    y[DTHETA] = w1 - y[W2];
+                    let f = pt.derivative(&y);
+                    let dw1 = f[DTHETA] + f[W2];
+                    let reach = pt.analytic_reach(&y, &f);
+                    let sliding = brake != BrakeMode::Stuck && !brake_clipped && law == BrakeLaw::Smoothed;
+                    assert_eq!(pt.has_analytic_reach(), sliding, "{law:?} {:?}", pt.modes);
+                    if sliding {
+                        assert_eq!(reach, pt.brake.analytic_reach(4.0, dw1), "{law:?} {:?}", pt.modes);
+                        assert!(reach.is_finite() && reach > 0.0);
+                    } else {
+                        assert_eq!(reach, f64::INFINITY, "{law:?} {:?}", pt.modes);
+                    }
+                }
+            }
+        }
     }
 }
