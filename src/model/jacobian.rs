@@ -163,6 +163,34 @@ impl Powertrain {
         (dw1[1] - dw2[1]).abs()
     }
 
+    /// The spectral radius of the Jacobian where it is the same at every
+    /// state of the current modes: every torque a constant (a constant or
+    /// external drive, or none after an emergency stop; a brake released,
+    /// held, clipped, or of the constant law). Then the twist alone has
+    /// dynamics, `theta'' = -a (k theta + c theta')` with `a` the inverse
+    /// inertia the shaft drives (1/J1 + 1/J2 free, 1/J2 with J1 held, 1/J1
+    /// with the deck on its supports, 0 with both), whose eigenvalues are
+    /// the roots of `l^2 + a c l + a k`; the angles and w2 add zeros. None
+    /// where a law's slope varies with the speed.
+    pub fn constant_spectral_radius(&self) -> Option<f64> {
+        let m = &self.modes;
+        let drive_constant = m.emergency_stop || matches!(self.drive.law, DriveLaw::Constant | DriveLaw::External);
+        let brake_constant = match m.brake {
+            BrakeMode::Released | BrakeMode::Stuck => true,
+            BrakeMode::Forward | BrakeMode::Backward => m.brake_clipped || self.brake.law == BrakeLaw::Constant,
+        };
+        if !(drive_constant && brake_constant) {
+            return None;
+        }
+        let j1_moves = if m.brake == BrakeMode::Stuck { 0.0 } else { self.inv_j1 };
+        let j2_moves = if m.deck == DeckMode::OnSupports { 0.0 } else { self.inv_j2 };
+        let a = j1_moves + j2_moves;
+        let (stiffness, damping) = (a * self.shaft.k, a * self.shaft.c);
+        let disc = damping * damping - 4.0 * stiffness;
+        // Complex pair: |l|^2 = a k. Real roots: the larger in magnitude.
+        Some(if disc < 0.0 { stiffness.sqrt() } else { 0.5 * (damping + disc.sqrt()) })
+    }
+
     /// A bound on `own_rate` at every state in the current modes, from the
     /// laws' bounds on their slopes, a hair above it (so that rounding in
     /// `own_rate` cannot cross it): (|dMd/dw1| + |dMb/dw1| + c) / J1 + c / J2.
@@ -210,7 +238,7 @@ impl Powertrain {
 mod tests {
     use super::*;
     use crate::model::params::{LoadCase, Parameters};
-    use crate::model::powertrain::Loads;
+    use crate::model::powertrain::{Loads, Modes};
 
     /// Central differences of `derivative`, column by column.
     fn numeric(pt: &Powertrain, y: &State) -> SMatrix<f64, N, N> {
@@ -241,6 +269,61 @@ mod tests {
                 assert!(bound <= 1.001 * worst, "sb {sb}, Mst {}: bound {bound} above the largest slope {worst}", m.mst);
             }
         }
+    }
+
+    /// Every combination of the discrete modes, over the drive laws and
+    /// both brake laws, with damping light (complex roots) and heavy (real).
+    #[test]
+    fn a_linear_modes_spectral_radius_is_its_jacobians() {
+        let d = Parameters::default();
+        let mut checked = 0;
+        for c in [d.c, 40.0] {
+            for drive in [DriveLaw::Constant, DriveLaw::External, DriveLaw::SquirrelCage, DriveLaw::SlipRing] {
+                for law in [BrakeLaw::Constant, BrakeLaw::Smoothed] {
+                    let mut p = Parameters { drive, c, preloaded: false, ..d };
+                    p.brake.law = law;
+                    let (mut pt, y0) = Powertrain::new(&p, Loads::default()).unwrap();
+                    for emergency_stop in [false, true] {
+                        for brake in [BrakeMode::Released, BrakeMode::Forward, BrakeMode::Backward, BrakeMode::Stuck] {
+                            if (brake != BrakeMode::Released) != emergency_stop {
+                                continue;
+                            }
+                            for brake_clipped in [false, true] {
+                                for deck in [DeckMode::Free, DeckMode::OnSupports] {
+                                    pt.modes = Modes { emergency_stop, brake, brake_clipped, deck, ..pt.modes };
+                                    let states = [0.3, 0.8, 1.7].map(|x| {
+                                        let mut y = y0;
+                                        (y[THETA], y[DTHETA], y[W2]) = (0.1 * x, 0.7 * x, 0.37 * x * p.wn);
+                                        y
+                                    });
+                                    // The mechanical block: the work integrals' rows vary
+                                    // (c theta'^2), but no state reads them.
+                                    let block = |y: &State| {
+                                        let j = pt.jacobian(y);
+                                        SMatrix::<f64, 4, 4>::from_fn(|r, c| j[([THETA, PHI2, DTHETA, W2][r], [THETA, PHI2, DTHETA, W2][c])])
+                                    };
+                                    let jac = block(&states[0]);
+                                    let truth = jac.complex_eigenvalues().iter().map(|l| l.norm()).fold(0.0, f64::max);
+                                    let same = states.iter().all(|y| block(y) == jac);
+                                    let what = format!("{drive:?} {law:?} c {c} {:?}", pt.modes);
+                                    match pt.constant_spectral_radius() {
+                                        Some(rho) => {
+                                            assert!(same, "{what}: the Jacobian varies with the state");
+                                            assert!((rho - truth).abs() <= 1e-12 * truth.max(1.0), "{what}: {rho} against {truth}");
+                                            checked += 1;
+                                        }
+                                        // A law whose slope varies: the Jacobian does (a slip ring's teeth are
+                                        // straight, but its branches change with the speed).
+                                        None => assert!(!same || drive == DriveLaw::SlipRing, "{what}"),
+                                    }
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        assert!(checked >= 40, "{checked} linear modes checked");
     }
 
     #[test]

@@ -44,6 +44,9 @@ impl<const TO_EVENT: bool> OdeSystem<N> for ModeRhs<'_, TO_EVENT> {
     fn own_rate_bound(&self) -> f64 {
         self.0.own_rate_bound()
     }
+    fn spectral_radius(&self) -> Option<f64> {
+        self.0.constant_spectral_radius()
+    }
     #[inline]
     fn analytic_reach(&self, y: &State, f: &State) -> f64 {
         self.0.analytic_reach(y, f)

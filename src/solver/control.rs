@@ -98,6 +98,10 @@ pub struct StepControl {
     /// itself. Infinite when not known (unstarted, restored from a
     /// snapshot), so that the rate is then asked: the same steps either way.
     pub rate_bound: f64,
+    /// `OdeSystem::spectral_radius`, asked at the (re)start; None when not
+    /// known (restored from a snapshot): it is then asked on the next step,
+    /// the same value to the bit.
+    pub spectral_radius: Option<Option<f64>>,
     /// `OdeSystem::has_analytic_reach`, asked at the (re)start; true when
     /// not known (unstarted, restored from a snapshot): the reach is then
     /// asked, and where it is infinite the steps are the same either way.
@@ -122,6 +126,7 @@ impl StepControl {
             bound_by_h_max: false,
             watch: StiffnessWatch::default(),
             rate_bound: f64::INFINITY,
+            spectral_radius: None,
             reach_bounded: true,
             reach_at_start: None,
         }
@@ -152,7 +157,7 @@ impl StepControl {
         };
         let h = h.abs().min(WITHIN_REACH * sys.analytic_reach(y, &f)).copysign(h);
         let reach_bounded = sys.has_analytic_reach();
-        (StepControl { h, h_max, stats, rate_bound: sys.own_rate_bound(), reach_bounded, ..Self::unstarted(h_max) }, f)
+        (StepControl { h, h_max, stats, rate_bound: sys.own_rate_bound(), spectral_radius: Some(sys.spectral_radius()), reach_bounded, ..Self::unstarted(h_max) }, f)
     }
 
     /// The step to try next from `t`, unless it has shrunk below the rounding
@@ -322,7 +327,7 @@ impl StepControl {
         }
         let ln_err_old = if err_old == ERR_OLD_FLOOR { LN_ERR_OLD_FLOOR } else { err_old.ln() };
         let watch = StiffnessWatch { held, free };
-        *self = StepControl { h, h_max: self.h_max, err_old, ln_err_old, last_rejected, stats, bound_by_h_max, watch, rate_bound: f64::INFINITY, reach_bounded: true, reach_at_start: None };
+        *self = StepControl { h, h_max: self.h_max, err_old, ln_err_old, last_rejected, stats, bound_by_h_max, watch, rate_bound: f64::INFINITY, spectral_radius: None, reach_bounded: true, reach_at_start: None };
         Ok(())
     }
 }

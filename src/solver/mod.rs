@@ -453,6 +453,14 @@ pub trait OdeSystem<const N: usize> {
     fn own_rate_bound(&self) -> f64 {
         f64::INFINITY
     }
+    /// The spectral radius of the Jacobian where it is the same at every
+    /// state of the system (one linear mode), asked at each (re)start; None
+    /// where it varies, by default. Where a step times it is small, DOP853
+    /// keeps its blended error estimate whatever the estimate of h lambda
+    /// from its stages says (see `dop853`).
+    fn spectral_radius(&self) -> Option<f64> {
+        None
+    }
     /// How far in time the solution from `y` (slope `f`) stays analytic, as
     /// far as the system knows it (a law's complex poles); infinite by
     /// default. The explicit pairs hold their steps to a fraction of it
