@@ -75,9 +75,10 @@ pub struct BrakeCurve {
     pub wn: f64,
     /// Multiplies B(v): Mmax / Bmax when normalised, else Mmax.
     pub scale: f64,
-    /// `1 / c1^2`, `1 / c2^2`: the squared distances of the pulse's branch
-    /// points from the real speeds under them (see `analytic_reach`).
+    /// `1 / c1^2`: the squared distance of the pulse's branch points at
+    /// `+-i / c1` from the real axis (see `analytic_reach`).
     pub inv_c1_sq: f64,
+    /// `1 / c2^2`: the same for those at `wn +- i / c2`.
     pub inv_c2_sq: f64,
 }
 

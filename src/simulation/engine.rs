@@ -552,8 +552,8 @@ impl<S: Stepper<N>> Integration<S> {
     /// state there has not crossed yet, up to `t_end`); the run takes over
     /// that stepper (its work counts in the statistics, and the run
     /// restarts at the event anyway). None on a stiff stretch, or where the
-    /// pair would not take those steps as they stand (its own bounds cut
-    /// them short): then the interpolant's state stands.
+    /// pair would not take those steps to `end` as they stand (its own
+    /// bounds cut them short): then the interpolant's state stands.
     #[cold]
     #[inline(never)]
     fn step_to_event(&mut self, s: Switch, start: f64, end: f64, t_end: f64) -> Option<(f64, State)> {
@@ -574,44 +574,57 @@ impl<S: Stepper<N>> Integration<S> {
         // that it had accepted past the event was off by 40 times the error
         // before it.
         let close = |t: f64, end: f64| (t - end).abs() <= 8.0 * f64::EPSILON * end.abs();
-        let mut end = end;
-        let mut moved = false;
+        // Where the steps first land on the located crossing: the time, the
+        // state and the stepper there, if that state has not crossed yet.
+        let mut landing: Option<(f64, State, S)> = None;
+        let mut target = end;
         for _ in 0..STEPS_TO_EVENT {
-            stepper.step_into(&rhs, &mut dense).ok()?;
-            if close(stepper.t(), end) {
+            if stepper.step_into(&rhs, &mut dense).is_err() {
+                break;
+            }
+            if close(stepper.t(), target) {
                 let y = stepper.y();
                 let g = self.pt.switch_value(s, &y);
                 if g <= 0.0 {
                     self.stepper = stepper;
-                    return Some((end, y));
+                    return Some((target, y));
                 }
-                // The step's state has not crossed yet: the interpolant put
+                if landing.is_some() {
+                    break;
+                }
+                landing = Some((target, y, stepper));
+                // The steps' state has not crossed yet: the interpolant put
                 // the crossing early by its own error, which either sign
-                // takes (half of the window edges). Applied there, the new
-                // mode's own switch would be due at once and flip it back,
-                // and the step after the restart would find the edge again
-                // a moment later: two restarts for nothing. The crossing is
-                // a moment on, at the switch's rate along the flow (one
-                // more step, once, and not past the communication point
-                // `t_end`, where `advance` must end).
-                if moved {
-                    return None;
+                // takes (14 of the 22 edges of this file's test). Applied
+                // there, the new mode's own switch would be due at once and
+                // flip it back, and the step after the restart would find
+                // the edge again a moment later: two restarts for nothing.
+                // The crossing is a moment on, at the switch's rate along
+                // the flow (the steps' own slope at their end): the steps go
+                // on to it once, by at most a thousandth of the step, by no
+                // less than the rounding of t allows, and not past the
+                // communication point `t_end`, where `advance` must end.
+                let eta = 1e-3 * (target - start);
+                let mut slope = State::zeros();
+                for i in [THETA, PHI2, DTHETA, W2] {
+                    slope[i] = dense.eval_derivative_component(i, target);
                 }
-                let eta = 1e-3 * (end - start);
-                let rate = (self.pt.switch_value(s, &(y + rhs.rhs(end, &y) * eta)) - g) / eta;
-                if !(rate < 0.0) {
-                    return None;
+                let rate = (self.pt.switch_value(s, &(y + slope * eta)) - g) / eta;
+                let next = target + (1.5 * g / -rate).max(32.0 * f64::EPSILON * target.abs());
+                if !(rate < 0.0 && next <= t_end && next - target <= 1e-3 * (target - start)) {
+                    break;
                 }
-                end += (1.5 * g / -rate).max(4.0 * f64::EPSILON * end.abs());
-                if end > t_end {
-                    return None;
-                }
-                moved = true;
+                target = next;
             }
-            // end - t rounds to land within an ulp or two of end.
-            stepper.set_h(stepper.h().min(end - stepper.t()));
+            // target - t rounds to land within an ulp or two of target.
+            stepper.set_h(stepper.h().min(target - stepper.t()));
         }
-        None
+        // Not crossed where the steps landed, and no further: their state
+        // there stands, as it did before the crossing was looked for (the
+        // mode then flips back and the next step meets the edge again).
+        let (t, y, stepper) = landing?;
+        self.stepper = stepper;
+        Some((t, y))
     }
 
     /// The earliest switching function that turns negative inside the step.
@@ -810,7 +823,7 @@ mod tests {
     /// time, and where the step to it hands over its state with the
     /// switch's value there. Each edge is taken on a clone as the run
     /// reaches it; the run goes on as it would.
-    fn window_edges<S: Stepper<N> + Clone>(tol: f64) -> Vec<(Switch, f64, f64, f64)> {
+    fn window_edges<S: Stepper<N>>(tol: f64) -> Vec<(Switch, f64, f64, f64)> {
         let mut found = Vec::new();
         for c in [0.3, 1.0, 3.0] {
             for j1_factor in [0.5, 1.0, 2.0] {
@@ -826,10 +839,13 @@ mod tests {
                     let edge = run.seg.pending.filter(|&s| run.seg_live && end > start && end != last && Integration::<S>::restarts_from_a_step(s));
                     last = end;
                     if let Some(s) = edge {
+                        // The interpolant's state (None) counts as not crossed.
                         let mut ahead = run.clone();
-                        if let Some((t, y)) = ahead.step_to_event(s, start, end, f64::INFINITY) {
-                            found.push((s, end, t, ahead.pt.switch_value(s, &y)));
-                        }
+                        let (t, g) = match ahead.step_to_event(s, start, end, f64::INFINITY) {
+                            Some((t, y)) => (t, ahead.pt.switch_value(s, &y)),
+                            None => (end, f64::NAN),
+                        };
+                        found.push((s, end, t, g));
                         // A communication point right on the located edge is
                         // met exactly, whatever the state there.
                         let mut to_edge = run.clone();
@@ -862,5 +878,27 @@ mod tests {
             }
         }
         assert!(checked >= 20, "{checked} window edges");
+    }
+
+    /// A held brake's deck swings in a linear mode, whose spectral radius
+    /// DOP853 knows exactly (`OdeSystem::spectral_radius`): its blended
+    /// error estimate judges every step there, and none is rejected for a
+    /// swing of the stage estimate of h lambda above 0.5 (by the stage
+    /// estimate alone, 41 of constant braking's 44 rejections at 1e-10 fell
+    /// in the hold from 1.5 s to 10 s, and 38 of smoothed braking's 53).
+    #[test]
+    fn the_deck_swinging_against_a_held_brake_takes_no_rejected_step() {
+        for law in [BrakeLaw::Constant, BrakeLaw::Smoothed] {
+            let mut p = Parameters { load_case: LoadCase::BrakingAtFullSpeed, ..Parameters::default() };
+            p.brake.law = law;
+            let mut run = Integration::<Switching<Dop853<N>, N>>::new(p, 0.0, None, 1e-10, Inputs::default()).unwrap();
+            run.advance(1.5, &mut |_| {}).unwrap();
+            assert_eq!(run.pt.modes.brake, crate::model::powertrain::BrakeMode::Stuck, "{law:?}: held at 1.5 s");
+            let before = run.stepper.stats();
+            run.advance(10.0, &mut |_| {}).unwrap();
+            let held = run.stepper.stats();
+            assert!(held.accepted - before.accepted > 50, "{law:?}: {before:?} -> {held:?}");
+            assert_eq!(held.rejected, before.rejected, "{law:?}: rejected while held ({before:?} -> {held:?})");
+        }
     }
 }

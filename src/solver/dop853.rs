@@ -373,16 +373,18 @@ impl<const N: usize> Dop853<N> {
             let err5 = h.abs() * (s5 / n.max(1) as f64).sqrt();
             // A linear mode knows its spectral radius exactly. The stage
             // estimate measures it in the error weights' norm, in which an
-            // oscillation's rate swings with its phase: a held deck's (4.6
-            // /s) from 0.07 to 1.5 at one step size of the default braking
-            // run at 1e-10, and at each swing above the limit the error
-            // jumped a hundredfold to err5 and the step was rejected (58
-            // rejections in that run, 13 now; the constant brake's 44, now
-            // none). Where h times the exact radius is below
-            // the limit, the blend stands. Not the other way round: the
-            // exact radius alone, where the stage estimate is lower, took
-            // err5 on steps the blend judges now (the plain case +1.4 % at
-            // 1e-10, no seed of the tolerance test the better for it).
+            // oscillation's rate swings with its phase: the deck swinging
+            // against the held brake (sqrt(k / J2) = 4.6 /s) from 0.07 to
+            // 1.5 at one step size of the default braking run at 1e-10, and
+            // at each swing above the limit the error jumped a hundredfold
+            // to err5 and the step was rejected (38 rejections in the hold,
+            // now none; the constant brake's 41; engine test
+            // `the_deck_swinging_against_a_held_brake_takes_no_rejected_step`).
+            // Where h times the exact radius is below the limit, the blend
+            // stands. Not the other way round: the exact radius alone, where
+            // the stage estimate is lower, took err5 on steps the blend
+            // judges now (the plain case +1.4 % at 1e-10, no seed of the
+            // tolerance test the better for it).
             let spectral = *self.ctl.spectral_radius.get_or_insert_with(|| sys.spectral_radius());
             let h_lambda_blend = spectral.map_or(h_lambda_trial, |rho| h_lambda_trial.min(h.abs() * rho));
             let err = if n == 0 {
