@@ -323,7 +323,11 @@ mod tests {
                 }
             }
         }
-        assert!(checked >= 40, "{checked} linear modes checked");
+        // Of the 16 combinations per damping, drive and brake law: with a
+        // constant or external drive 16 (constant brake) or 12 (smoothed: not
+        // while it slides unclipped); with a motor curve only those after
+        // the emergency stop, 12 or 8: 2 x (2 x 28 + 2 x 20) = 192.
+        assert_eq!(checked, 192, "linear combinations of modes checked");
     }
 
     #[test]
