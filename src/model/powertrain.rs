@@ -420,28 +420,22 @@ impl Powertrain {
     /// one (a snapshot is refused otherwise), so before it J1 is never held.
     #[inline(always)]
     pub fn analytic_reach(&self, y: &State, f: &State) -> f64 {
+        if !self.has_analytic_reach() {
+            return f64::INFINITY;
+        }
+        let dw1 = f[DTHETA] + f[W2];
         if self.modes.emergency_stop {
-            return self.braking_reach(y, f);
+            self.brake.analytic_reach(self.sliding_speed(y), dw1)
+        } else {
+            self.drive.analytic_reach(self.modes.drive_branch, Self::w1(y), dw1)
         }
-        if !self.drive_has_reach() {
-            return f64::INFINITY;
-        }
-        self.drive.analytic_reach(self.modes.drive_branch, Self::w1(y), f[DTHETA] + f[W2])
-    }
-
-    /// After an emergency stop the motor is off: the sliding brake's law's
-    /// reach (see `BrakeCurve::analytic_reach`), inside its pulse's window.
-    #[inline]
-    fn braking_reach(&self, y: &State, f: &State) -> f64 {
-        if !self.brake_has_reach() {
-            return f64::INFINITY;
-        }
-        self.brake.analytic_reach(self.sliding_speed(y), f[DTHETA] + f[W2])
     }
 
     /// Whether `analytic_reach` can be finite in the current modes: a
     /// motor with a squirrel-cage curve (or a slip ring on it) that drives,
-    /// or a smoothed brake that slides inside its window.
+    /// or, after an emergency stop (the motor off), a smoothed brake that
+    /// slides inside its window (see `BrakeCurve::analytic_reach`).
+    #[inline]
     pub fn has_analytic_reach(&self) -> bool {
         if self.modes.emergency_stop { self.brake_has_reach() } else { self.drive_has_reach() }
     }
