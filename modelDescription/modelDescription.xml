@@ -279,7 +279,7 @@
     <!-- index 29 -->
     <ScalarVariable name="phi2" valueReference="201" causality="output" variability="continuous"
       description="Angle of J2 (driven side) reduced to the motor shaft, positive opening">
-      <Real unit="rad"/>
+      <Real unit="rad" nominal="7.644"/>
     </ScalarVariable>
     <!-- index 30 -->
     <ScalarVariable name="w1" valueReference="202" causality="output" variability="continuous"
@@ -289,7 +289,7 @@
     <!-- index 31 -->
     <ScalarVariable name="w2" valueReference="203" causality="output" variability="continuous"
       description="Speed of J2 reduced to the motor shaft (display unit rpm available)">
-      <Real unit="rad/s" displayUnit="rpm"/>
+      <Real unit="rad/s" displayUnit="rpm" nominal="102.1"/>
     </ScalarVariable>
     <!-- index 32 -->
     <ScalarVariable name="springTorque" valueReference="204" causality="output" variability="continuous"

@@ -92,24 +92,37 @@ fn variability(v: Variability) -> &'static str {
     }
 }
 
-/// The Float64Type that carries a Real variable's unit and display unit:
-/// FMI 3.0 allows units on the variable or on its type, and importers built
-/// on fmi-schema 0.8 (the fmi crate) read them only on the type.
-fn float_type(unit: &str, display_unit: Option<&str>) -> String {
-    match display_unit {
+/// The Float64Type that carries a Real variable's unit, display unit and
+/// nominal value, named by them ("rad/s [rpm]", "rad, nominal 7.644"):
+/// FMI 3.0 allows these on the variable or on its type, and importers built
+/// on fmi-schema 0.8 (the fmi crate) accept them only on the type.
+fn float_type(unit: &str, display_unit: Option<&str>, nominal: Option<&str>) -> String {
+    let mut name = match display_unit {
         Some(d) => format!("{unit} [{d}]"),
         None => unit.to_string(),
+    };
+    if let Some(n) = nominal {
+        name += &format!(", nominal {n}");
     }
+    name
+}
+
+/// A Float64Type: its name, unit, display unit and nominal value.
+struct FloatType {
+    name: String,
+    unit: String,
+    display_unit: Option<String>,
+    nominal: Option<String>,
 }
 
 /// Every Float64Type the variables need, in order of first use.
-fn float_types(md: &ModelDescription) -> Vec<(String, String, Option<String>)> {
-    let mut types: Vec<(String, String, Option<String>)> = vec![(float_type("s", None), "s".into(), None)];
+fn float_types(md: &ModelDescription) -> Vec<FloatType> {
+    let mut types = vec![FloatType { name: float_type("s", None, None), unit: "s".into(), display_unit: None, nominal: None }];
     for v in md.variables.iter().filter(|v| v.base == BaseType::Real) {
         if let Some(unit) = &v.unit {
-            let name = float_type(unit, v.display_unit.as_deref());
-            if !types.iter().any(|(n, _, _)| *n == name) {
-                types.push((name, unit.clone(), v.display_unit.clone()));
+            let name = float_type(unit, v.display_unit.as_deref(), v.nominal.as_deref());
+            if !types.iter().any(|t| t.name == name) {
+                types.push(FloatType { name, unit: unit.clone(), display_unit: v.display_unit.clone(), nominal: v.nominal.clone() });
             }
         }
     }
@@ -153,16 +166,13 @@ fn variable(w: &mut String, md: &ModelDescription, v: &Variable) {
         }
     };
     if v.base == BaseType::Real {
-        let ty = v.unit.as_deref().map(|u| float_type(u, v.display_unit.as_deref()));
+        let ty = v.unit.as_deref().map(|u| float_type(u, v.display_unit.as_deref(), v.nominal.as_deref()));
         opt("declaredType", &ty);
     } else {
         opt("declaredType", &v.declared_type);
     }
     opt("min", &v.min);
     opt("max", &v.max);
-    // No `nominal`: legal in FMI 3.0, but fmi-schema 0.8 (the `fmi` crate's
-    // reader) refuses the attribute; importers get the nominals of the
-    // actual parameters from fmi3GetNominalsOfContinuousStates anyway.
     // FMI 3.0 names a derivative's state by value reference, FMI 2.0 by index.
     let state = v.derivative.and_then(|i| md.by_index(i)).map(|s| s.vr.to_string());
     opt("derivative", &state);
@@ -229,9 +239,10 @@ fn body(md: &ModelDescription) -> String {
     writeln!(w, "  </UnitDefinitions>").unwrap();
 
     writeln!(w, "  <TypeDefinitions>").unwrap();
-    for (name, unit, display) in float_types(md) {
-        let display = display.map(|d| format!(" displayUnit=\"{}\"", esc(&d))).unwrap_or_default();
-        writeln!(w, "    <Float64Type name=\"{}\" unit=\"{}\"{display}/>", esc(&name), esc(&unit)).unwrap();
+    for t in float_types(md) {
+        let display = t.display_unit.map(|d| format!(" displayUnit=\"{}\"", esc(&d))).unwrap_or_default();
+        let nominal = t.nominal.map(|n| format!(" nominal=\"{}\"", esc(&n))).unwrap_or_default();
+        writeln!(w, "    <Float64Type name=\"{}\" unit=\"{}\"{display}{nominal}/>", esc(&t.name), esc(&t.unit)).unwrap();
     }
     for e in &md.enum_types {
         writeln!(w, "    <EnumerationType name=\"{}\" description=\"{}\">", esc(&e.name), esc(&e.description)).unwrap();

@@ -5,7 +5,7 @@
 //!
 //! - the model description as the crate's schema (`fmi-schema`) reads it:
 //!   version, token, Co-Simulation capabilities, every FMI 2.0 variable
-//!   with its value reference and causality;
+//!   with its value reference and causality, the states' nominal values;
 //! - the three load cases: every output at every communication point equal
 //!   to the FMI 2.0 FMU's to 1e-12 relative; the constant-drive peak is
 //!   docs/model.md Eq. 67;
@@ -31,7 +31,7 @@ use fmi::fmi2::instance::{CoSimulation as _, Common as _};
 use fmi::fmi2::schema::ScalarVariableElement;
 use fmi::fmi3::import::Fmi3Import;
 use fmi::fmi3::instance::InstanceCS;
-use fmi::fmi3::schema::{AbstractVariableTrait, Causality, Variable};
+use fmi::fmi3::schema::{AbstractVariableTrait, Causality, TypeDefinition, TypedVariableTrait, Variable};
 use fmi::fmi3::{CoSimulation, Common, Fmi3Model, GetSet};
 use fmi::traits::{FmiImport, FmiInstance};
 use fmi::EventFlags;
@@ -349,6 +349,21 @@ fn model_description_through_the_fmi_crate() {
         let (vr, causality) = vars3.get(&sv.name).unwrap_or_else(|| panic!("{} missing in FMI 3.0", sv.name));
         assert_eq!(*vr, sv.value_reference, "{}: value reference", sv.name);
         assert_eq!(format!("{causality:?}").to_lowercase(), format!("{:?}", sv.causality).to_lowercase(), "{}", sv.name);
+    }
+    // The states' nominal values reach this reader through their declared
+    // types (fmi-schema 0.8 refuses `nominal` on a variable): those of the
+    // default parameters, as tests/python/test_model_exchange.py checks
+    // against the binary.
+    let types: Vec<_> = md.type_definitions.iter().flat_map(|t| &t.type_definitions).collect();
+    for (state, nominal) in [("twist", 7.644), ("phi2", 7.644), ("twistRate", 45.64), ("w2", 102.1)] {
+        let v = md.model_variables.float64().into_iter().find(|v| v.name() == state).unwrap_or_else(|| panic!("{state} missing"));
+        let declared = v.declared_type().unwrap_or_else(|| panic!("{state} has no declared type"));
+        let ty = types.iter().find_map(|t| match t {
+            TypeDefinition::Float64(f) if f.name == declared => Some(f),
+            _ => None,
+        });
+        let ty = ty.unwrap_or_else(|| panic!("{state}'s declared type {declared} is not defined"));
+        assert_eq!(ty.nominal, Some(nominal), "{state}: nominal of {declared}");
     }
 }
 

@@ -92,7 +92,7 @@ FMI3_TYPE = {"Real": ("Float64",), "Integer": ("Int32",), "Enumeration": ("Enume
 def attribute(v, attr):
     """A variable's attribute, from its declared type where the variable has none."""
     x = getattr(v, attr, None)
-    if x is None and attr in ("unit", "displayUnit", "min", "max") and v.declaredType is not None:
+    if x is None and attr in ("unit", "displayUnit", "min", "max", "nominal") and v.declaredType is not None:
         x = getattr(v.declaredType, attr, None)
     return x
 
@@ -110,9 +110,9 @@ def test_every_fmi2_variable_is_there_with_the_same_meaning(fmu3, fmu2):
         v3 = fmu3.vars.get(v2.name)
         assert v3 is not None, v2.name
         assert v3.type in FMI3_TYPE[v2.type], (v2.name, v2.type, v3.type)
-        for attr in ("causality", "variability", "description", "unit", "displayUnit", "min", "max"):
+        for attr in ("causality", "variability", "description", "unit", "displayUnit", "min", "max", "nominal"):
             a2, a3 = attribute(v2, attr), attribute(v3, attr)
-            if attr in ("min", "max"):
+            if attr in ("min", "max", "nominal"):
                 a2, a3 = (None if x is None else float(x) for x in (a2, a3))
             assert a3 == a2, (v2.name, attr, a2, a3)
         if v2.start is not None:

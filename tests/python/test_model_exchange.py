@@ -70,9 +70,21 @@ def test_one_binary_declares_both_interfaces(model_description):
     states = [d.variable.derivative.name for d in md.derivatives]
     assert states == ["twist", "phi2", "twistRate", "w2"]
     assert [d.variable.name for d in md.derivatives] == ["der(twist)", "der(phi2)", "der(twistRate)", "der(w2)"]
-    for v in md.modelVariables:
-        if v.name in ("twist", "twistRate"):
-            assert float(v.nominal) > 0 and v.causality == "local"
+    assert [d.variable.derivative.causality for d in md.derivatives] == ["local", "output", "local", "output"]
+
+
+def test_the_nominals_in_the_xml_are_the_binarys_for_the_default_parameters(unzipdir, model_description):
+    """Each state's `nominal` (written by hand in the one description, and
+    carried into FMI 3.0 by its declared type) is what
+    fmi2GetNominalsOfContinuousStates gives for the default parameters, to
+    the digits written."""
+    m = Model(unzipdir, model_description)
+    nominals = m.array(m.fmu.getNominalsOfContinuousStates, 4)
+    m.close()
+    for d, binary in zip(model_description.derivatives, nominals):
+        written = d.variable.derivative.nominal
+        assert written is not None, f"{d.variable.derivative.name} has no nominal in the XML"
+        assert abs(float(written) - binary) <= 5e-4 * binary, (d.variable.derivative.name, written, binary)
 
 
 @pytest.mark.parametrize("case", list(CASES))
