@@ -9,7 +9,7 @@
 //! Its own seed (`TOLERANCE_SEED=<n>`, `TOLERANCE_CASES=<n>` explore others).
 //!
 //! Met on the default seed and on all 50 others of odd seeds 1-99 (worst
-//! tol-multiples in README.md, "Stiff modes and events (issue 12)"). Of
+//! tol-multiples in docs/stepper-notes.md). Of
 //! odd seeds 101-299, three miss (113, 139, 293): squirrel-cage runs on
 //! the rising part of the motor's curve whose final speeds move by 1e3 to
 //! 5e7 times any error made early (a swing that grows out of the run's own
