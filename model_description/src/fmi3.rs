@@ -35,8 +35,10 @@ const RENAMED: &[(&str, &str)] = &[
     ("providesDirectionalDerivative", "providesDirectionalDerivatives"),
 ];
 
+/// `s` for a double-quoted attribute: `'` stays as it is, so that a quoted
+/// name reads as one ("'rad/s [rpm]'").
 fn esc(s: &str) -> String {
-    quick_xml::escape::escape(s).replace('\n', "&#10;")
+    quick_xml::escape::partial_escape(s).replace('"', "&quot;").replace('\n', "&#10;")
 }
 
 fn attrs(pairs: &[(String, String)]) -> String {
@@ -93,7 +95,7 @@ fn variability(v: Variability) -> &'static str {
 }
 
 /// The Float64Type that carries a Real variable's unit, display unit and
-/// nominal value, named by them ("rad/s [rpm]", "rad, nominal 7.644"):
+/// nominal value, named by them ("'rad/s [rpm]'", "'rad, nominal 7.644'"):
 /// FMI 3.0 allows these on the variable or on its type, and importers built
 /// on fmi-schema 0.8 (the fmi crate) accept them only on the type.
 fn float_type(unit: &str, display_unit: Option<&str>, nominal: Option<&str>) -> String {
@@ -104,7 +106,22 @@ fn float_type(unit: &str, display_unit: Option<&str>, nominal: Option<&str>) -> 
     if let Some(n) = nominal {
         name += &format!(", nominal {n}");
     }
-    name
+    structured_name(&name)
+}
+
+/// `text` as a name of the "structured" convention, which the description
+/// declares and which covers the names of its types too: as it is where it
+/// is an identifier ("s", "rad"), else quoted ("'rad/s [rpm]'"), with `'`
+/// and `\` escaped.
+fn structured_name(text: &str) -> String {
+    let mut chars = text.chars();
+    let identifier = chars.next().is_some_and(|c| c.is_ascii_alphabetic() || c == '_')
+        && chars.all(|c| c.is_ascii_alphanumeric() || c == '_');
+    if identifier {
+        text.to_string()
+    } else {
+        format!("'{}'", text.replace('\\', "\\\\").replace('\'', "\\'"))
+    }
 }
 
 /// A Float64Type: its name, unit, display unit and nominal value.

@@ -16,6 +16,7 @@ here. A missing FMU is a failure, not a skip."""
 
 import math
 import random
+import re
 import zipfile
 
 import numpy as np
@@ -63,6 +64,26 @@ def same_samples(got, want, what):
 
 def test_fmu3_validates_with_fmpy():
     assert validate_fmu(require(FMU3_PATH)) == []
+
+
+# The "structured" names of FMI 2.0 and 3.0 (the standards' variable naming
+# conventions): an identifier of B-names, each a plain name or a quoted one,
+# joined by "." with optional array indices, or der(identifier[, order]).
+_Q_CHAR = r"[A-Za-z_0-9!#$%&()*+,\-./:;<>=?@\[\]^{}|~ ]"
+_B_NAME = rf"(?:[A-Za-z_][A-Za-z_0-9]*|'(?:{_Q_CHAR}|\\['\"?\\abfnrtv])+')"
+_IDENTIFIER = rf"{_B_NAME}(?:\[\d+(?:,\d+)*\])?(?:\.{_B_NAME}(?:\[\d+(?:,\d+)*\])?)*"
+STRUCTURED = re.compile(rf"(?:{_IDENTIFIER}|der\({_IDENTIFIER}(?:,\d+)?\))")
+
+
+def test_every_variable_and_type_name_follows_the_declared_naming_convention(fmu3, fmu2):
+    """Both XMLs declare variableNamingConvention="structured", which covers
+    the names of their type definitions as well as their variables."""
+    for fmu in (fmu2, fmu3):
+        assert fmu.md.variableNamingConvention == "structured"
+        names = [v.name for v in fmu.md.modelVariables] + [t.name for t in fmu.md.typeDefinitions]
+        bad = [n for n in names if not STRUCTURED.fullmatch(n)]
+        assert not bad, (fmu.md.fmiVersion, bad)
+    assert STRUCTURED.fullmatch("'rad/s [rpm], nominal 102.1'") and not STRUCTURED.fullmatch("rad/s [rpm]")
 
 
 def test_fmu3_has_the_three_platforms_and_its_own_token(fmu3, fmu2):

@@ -84,7 +84,9 @@ def test_the_nominals_in_the_xml_are_the_binarys_for_the_default_parameters(unzi
     for d, binary in zip(model_description.derivatives, nominals):
         written = d.variable.derivative.nominal
         assert written is not None, f"{d.variable.derivative.name} has no nominal in the XML"
-        assert abs(float(written) - binary) <= 5e-4 * binary, (d.variable.derivative.name, written, binary)
+        # Half a unit in the last digit written (and rounding's worth).
+        decimals = len(written.split(".")[1]) if "." in written else 0
+        assert abs(float(written) - binary) <= 0.5 * 10.0 ** -decimals * (1 + 1e-9), (d.variable.derivative.name, written, binary)
 
 
 @pytest.mark.parametrize("case", list(CASES))
