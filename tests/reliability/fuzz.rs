@@ -8,6 +8,7 @@ use super::*;
 use super::harness::{self as capi, *};
 use movable_bridge_powertrain::fmi2::model_exchange::*;
 use proptest::prelude::*;
+use std::ffi::c_void;
 use std::ptr::{null, null_mut};
 
 /// A value reference: one of the model's (by index) or one it does not have.
@@ -18,7 +19,7 @@ pub enum Vr {
 }
 
 impl Vr {
-    fn raw(self) -> u32 {
+    pub(crate) fn raw(self) -> u32 {
         match self {
             Vr::Known(i) => {
                 let v = &description().variables;
@@ -144,32 +145,169 @@ pub fn call() -> impl Strategy<Value = Call> {
     ]
 }
 
+/// The FMU states a fuzzed instance has handed out and the bytes
+/// serialized from them: the same bookkeeping for FMI 2.0 and 3.0, whose
+/// states are both opaque pointers and whose OK is 0. Each method takes
+/// the FMU's function as a closure.
+#[derive(Default)]
+pub(crate) struct StateStore {
+    states: Vec<*mut c_void>,
+    blobs: Vec<Vec<u8>>,
+}
+
+impl StateStore {
+    /// The `i`-th live state (round robin), or NULL where there is none.
+    pub(crate) fn pick(&self, i: usize) -> *mut c_void {
+        if self.states.is_empty() {
+            null_mut()
+        } else {
+            self.states[i % self.states.len()]
+        }
+    }
+
+    /// Get the state into a fresh slot, or into the live state `reuse` picks.
+    pub(crate) fn get(&mut self, reuse: Option<usize>, get: impl FnOnce(&mut *mut c_void) -> u32) -> u32 {
+        let mut s = reuse.map_or(null_mut(), |i| self.pick(i));
+        let fresh = s.is_null();
+        let status = get(&mut s);
+        if status == 0 && fresh {
+            assert!(!s.is_null());
+            self.states.push(s);
+        }
+        status
+    }
+
+    /// Free the state `i` picks (a NULL one where there is none).
+    pub(crate) fn free(&mut self, i: usize, free: impl FnOnce(&mut *mut c_void) -> u32) -> u32 {
+        if self.states.is_empty() {
+            return free(&mut null_mut());
+        }
+        let k = i % self.states.len();
+        let mut s = self.states[k];
+        let status = free(&mut s);
+        if status == 0 {
+            assert!(s.is_null());
+            self.states.swap_remove(k);
+        }
+        status
+    }
+
+    /// Serialize the state `i` picks: its size, then its bytes, kept.
+    pub(crate) fn serialize(
+        &mut self,
+        i: usize,
+        size: impl FnOnce(*mut c_void, &mut usize) -> u32,
+        write: impl FnOnce(*mut c_void, &mut [u8]) -> u32,
+    ) -> u32 {
+        let s = self.pick(i);
+        let mut n = 0usize;
+        let status = size(s, &mut n);
+        if status != 0 {
+            return status;
+        }
+        let mut b = vec![0u8; n];
+        let status = write(s, &mut b);
+        if status == 0 {
+            self.blobs.push(b);
+        }
+        status
+    }
+
+    /// Deserialize kept bytes (40 zeros where none are kept), with one byte
+    /// flipped and cut short as asked; a refused state must stay NULL.
+    pub(crate) fn deserialize(&mut self, blob: usize, flip: Option<(usize, u8)>, cut: Option<usize>, read: impl FnOnce(&[u8], &mut *mut c_void) -> u32) -> u32 {
+        let mut b = if self.blobs.is_empty() { vec![0u8; 40] } else { self.blobs[blob % self.blobs.len()].clone() };
+        if let Some((i, x)) = flip {
+            if !b.is_empty() {
+                let n = b.len();
+                b[i % n] ^= x;
+            }
+        }
+        if let Some(n) = cut {
+            let l = b.len();
+            b.truncate(n % (l + 1));
+        }
+        let mut s = null_mut();
+        let status = read(&b, &mut s);
+        if status == 0 {
+            self.states.push(s);
+        } else {
+            assert!(s.is_null(), "a refused state must not be handed out");
+        }
+        status
+    }
+
+    /// The live states, for the end of a sequence.
+    pub(crate) fn drain(&mut self) -> Vec<*mut c_void> {
+        std::mem::take(&mut self.states)
+    }
+}
+
+/// The importer's explicit Euler step of `h` from the states `get_states`
+/// reads, along the derivatives `get_derivatives` reads, to `*time + h`
+/// (set by `set_time`, then the new states by `set_states`): the first
+/// status that is not OK, or the last one.
+pub(crate) fn euler_step(
+    time: &mut f64,
+    h: f64,
+    get_states: impl FnOnce(&mut [f64; 4]) -> u32,
+    get_derivatives: impl FnOnce(&mut [f64; 4]) -> u32,
+    set_time: impl FnOnce(f64) -> u32,
+    set_states: impl FnOnce(&[f64]) -> u32,
+) -> u32 {
+    let (mut x, mut dx) = ([0.0; 4], [0.0; 4]);
+    for status in [get_states(&mut x), get_derivatives(&mut dx), set_time(*time + h)] {
+        if status != 0 {
+            return status;
+        }
+    }
+    *time += h;
+    let x1: Vec<f64> = x.iter().zip(&dx).map(|(a, d)| a + h * d).collect();
+    set_states(&x1)
+}
+
+/// Which status categories the importer has left on (all, at first): a
+/// status whose category is off has no message to send. Statuses by number,
+/// the same in FMI 2.0 and 3.0: 1 Warning, 2 Discard, 3 Error.
+pub(crate) struct Categories([bool; 3]);
+
+impl Categories {
+    pub(crate) fn all_on() -> Self {
+        Categories([true; 3])
+    }
+
+    /// After an accepted SetDebugLogging(`on`, `category`; None for all).
+    pub(crate) fn set(&mut self, on: bool, category: Option<&str>) {
+        for (k, name) in ["logStatusWarning", "logStatusDiscard", "logStatusError"].into_iter().enumerate() {
+            if matches!(category, None | Some("logAll")) || category == Some(name) {
+                self.0[k] = on;
+            }
+        }
+    }
+
+    /// Whether a call that answered `status` must have logged a message of it.
+    pub(crate) fn must_log(&self, status: u32) -> bool {
+        (1..=3).contains(&status) && self.0[status as usize - 1]
+    }
+}
+
 /// An instance, the FMU states taken from it and serialized blobs.
 pub struct Driver {
     pub f: Fmu,
-    states: Vec<fmi2FMUstate>,
-    blobs: Vec<Vec<u8>>,
+    store: StateStore,
     /// Model Exchange: the time last set.
     time: f64,
 }
 
 impl Driver {
     pub fn new() -> Driver {
-        Driver { f: Fmu::new(), states: Vec::new(), blobs: Vec::new(), time: 0.0 }
+        Driver { f: Fmu::new(), store: StateStore::default(), time: 0.0 }
     }
 
     /// An instance for Model Exchange.
     pub fn model_exchange() -> Driver {
         let f = Fmu::try_new(c"reliability-me", fmi2Type_fmi2ModelExchange, &description().guid).expect("fmi2Instantiate");
-        Driver { f, states: Vec::new(), blobs: Vec::new(), time: 0.0 }
-    }
-
-    fn state(&self, i: usize) -> fmi2FMUstate {
-        if self.states.is_empty() {
-            null_mut()
-        } else {
-            self.states[i % self.states.len()]
-        }
+        Driver { f, store: StateStore::default(), time: 0.0 }
     }
 
     /// One call; its status.
@@ -223,65 +361,16 @@ impl Driver {
                     };
                     fmi2DoStep(c, t, *h, 0)
                 }
-                Call::GetState(reuse) => {
-                    let mut s = reuse.map_or(null_mut(), |i| self.state(i));
-                    let fresh = s.is_null();
-                    let status = fmi2GetFMUstate(c, &mut s);
-                    if status == OK && fresh {
-                        assert!(!s.is_null());
-                        self.states.push(s);
-                    }
-                    status
-                }
-                Call::SetState(i) => fmi2SetFMUstate(c, self.state(*i)),
-                Call::FreeState(i) => {
-                    if self.states.is_empty() {
-                        let mut s = null_mut();
-                        return fmi2FreeFMUstate(c, &mut s);
-                    }
-                    let k = i % self.states.len();
-                    let mut s = self.states[k];
-                    let status = fmi2FreeFMUstate(c, &mut s);
-                    if status == OK {
-                        assert!(s.is_null());
-                        self.states.swap_remove(k);
-                    }
-                    status
-                }
-                Call::Serialize(i) => {
-                    let s = self.state(*i);
-                    let mut size = 0usize;
-                    let status = fmi2SerializedFMUstateSize(c, s, &mut size);
-                    if status != OK {
-                        return status;
-                    }
-                    let mut b = vec![0u8; size];
-                    let status = fmi2SerializeFMUstate(c, s, b.as_mut_ptr().cast(), size);
-                    if status == OK {
-                        self.blobs.push(b);
-                    }
-                    status
-                }
+                Call::GetState(reuse) => self.store.get(*reuse, |s| fmi2GetFMUstate(c, s)),
+                Call::SetState(i) => fmi2SetFMUstate(c, self.store.pick(*i)),
+                Call::FreeState(i) => self.store.free(*i, |s| fmi2FreeFMUstate(c, s)),
+                Call::Serialize(i) => self.store.serialize(
+                    *i,
+                    |s, n| fmi2SerializedFMUstateSize(c, s, n),
+                    |s, b| fmi2SerializeFMUstate(c, s, b.as_mut_ptr().cast(), b.len()),
+                ),
                 Call::Deserialize { blob, flip, cut } => {
-                    let mut b = if self.blobs.is_empty() { vec![0u8; 40] } else { self.blobs[blob % self.blobs.len()].clone() };
-                    if let Some((i, x)) = flip {
-                        if !b.is_empty() {
-                            let n = b.len();
-                            b[i % n] ^= x;
-                        }
-                    }
-                    if let Some(n) = cut {
-                        let l = b.len();
-                        b.truncate(n % (l + 1));
-                    }
-                    let mut s = null_mut();
-                    let status = fmi2DeSerializeFMUstate(c, b.as_ptr().cast(), b.len(), &mut s);
-                    if status == OK {
-                        self.states.push(s);
-                    } else {
-                        assert!(s.is_null());
-                    }
-                    status
+                    self.store.deserialize(*blob, *flip, *cut, |b, s| fmi2DeSerializeFMUstate(c, b.as_ptr().cast(), b.len(), s))
                 }
                 Call::Status(kind, ty) => match ty {
                     0 => fmi2GetStatus(c, *kind, &mut 0),
@@ -325,17 +414,14 @@ impl Driver {
                     s
                 }
                 Call::SetStates(x) => fmi2SetContinuousStates(c, x.as_ptr(), x.len()),
-                Call::EulerStep(h) => {
-                    let (mut x, mut dx) = ([0.0; 4], [0.0; 4]);
-                    for status in [fmi2GetContinuousStates(c, x.as_mut_ptr(), 4), fmi2GetDerivatives(c, dx.as_mut_ptr(), 4), fmi2SetTime(c, self.time + h)] {
-                        if status != OK {
-                            return status;
-                        }
-                    }
-                    self.time += h;
-                    let x1: Vec<f64> = x.iter().zip(&dx).map(|(a, d)| a + h * d).collect();
-                    fmi2SetContinuousStates(c, x1.as_ptr(), 4)
-                }
+                Call::EulerStep(h) => euler_step(
+                    &mut self.time,
+                    *h,
+                    |x| fmi2GetContinuousStates(c, x.as_mut_ptr(), 4),
+                    |dx| fmi2GetDerivatives(c, dx.as_mut_ptr(), 4),
+                    |t| fmi2SetTime(c, t),
+                    |x| fmi2SetContinuousStates(c, x.as_ptr(), x.len()),
+                ),
                 Call::GetArrays(which) => {
                     let mut out = [f64::NAN; 9];
                     let (s, n) = match which % 4 {
@@ -374,7 +460,7 @@ impl Driver {
 
     /// Frees every state and the instance.
     pub fn finish(mut self) {
-        for mut s in self.states.drain(..) {
+        for mut s in self.store.drain() {
             // SAFETY: a live state of this live instance, freed once.
             let status = unsafe { fmi2FreeFMUstate(self.f.c, &mut s) };
             assert_eq!(status, OK, "every state can be freed");
@@ -399,28 +485,18 @@ pub(crate) fn random_call_sequences_never_crash_always_answer_and_always_free() 
         }
         calls.extend(tail);
         let mut d = if model_exchange { Driver::model_exchange() } else { Driver::new() };
-        // Which status categories the importer has left on (all, at first):
-        // a status whose category is off has no message to send.
-        let mut on = std::collections::HashMap::from([(capi::WARNING, true), (capi::DISCARD, true), (capi::ERROR, true)]);
+        let mut categories = Categories::all_on();
         for (i, call) in calls.iter().enumerate() {
             let before = d.f.messages().len();
             let s = d.apply(call);
             if let (Call::DebugLogging(flag, cat), OK) = (call, s) {
-                let hit = |c: &str| match *cat {
-                    None | Some("logAll") => true,
-                    Some(name) => name == c,
-                };
-                for (st, name) in [(capi::WARNING, "logStatusWarning"), (capi::DISCARD, "logStatusDiscard"), (capi::ERROR, "logStatusError")] {
-                    if hit(name) {
-                        on.insert(st, *flag);
-                    }
-                }
+                categories.set(*flag, *cat);
             }
             prop_assert!(capi::valid_status(s), "call {} {:?}: status {}", i, call, s);
             prop_assert_ne!(s, capi::FATAL, "call {} {:?}: fmi2Fatal (a caught panic): {:?}", i, call, d.f.messages().last());
             prop_assert_ne!(s, capi::PENDING, "call {} {:?}: this FMU never runs asynchronously", i, call);
             counts.borrow_mut()[s as usize] += 1;
-            if s != OK && on[&s] {
+            if categories.must_log(s) {
                 let m = d.f.messages();
                 prop_assert!(m.len() > before, "call {} {:?}: status {} without a message", i, call, s);
                 prop_assert_eq!(m.last().unwrap().status, s, "call {} {:?}: the message has the call's status", i, call);

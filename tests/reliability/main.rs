@@ -23,6 +23,7 @@ mod common;
 mod domains;
 mod fmu_state;
 mod fuzz;
+mod fuzz3;
 mod harness;
 mod panics;
 mod soak;
