@@ -53,8 +53,11 @@ pub enum Kind3 {
     ModelExchange,
 }
 
-fn token() -> CString {
-    CString::new(model_description::fmi3::instantiation_token(&crate::common::model_description())).unwrap()
+/// The instantiationToken, from the description as the packer computes it
+/// (read once).
+fn token() -> &'static CStr {
+    static TOKEN: std::sync::OnceLock<CString> = std::sync::OnceLock::new();
+    TOKEN.get_or_init(|| CString::new(model_description::fmi3::instantiation_token(&crate::common::model_description())).unwrap())
 }
 
 // -- The calls ----------------------------------------------------------------
@@ -107,7 +110,7 @@ pub enum Call3 {
 
 fn call3() -> impl Strategy<Value = Call3> {
     prop_oneof![
-        3 => (proptest::option::of(prop_oneof![Just(1e-6), Just(1e-9), Just(0.0), Just(-1.0), Just(f64::NAN)]),
+        3 => (proptest::option::of(prop_oneof![Just(1e-6), Just(1e-9), Just(0.0), Just(-1.0), Just(1e-20), Just(f64::NAN)]),
               prop_oneof![Just(0.0), Just(1.0), Just(-5.0), Just(f64::NAN)],
               proptest::option::of(prop_oneof![Just(10.0), Just(0.5), Just(-1.0), Just(f64::INFINITY)]))
             .prop_map(|(tol, start, stop)| Call3::Enter { tol, start, stop }),
