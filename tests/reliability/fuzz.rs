@@ -32,7 +32,8 @@ impl Vr {
 
 #[derive(Clone, Copy, Debug)]
 pub enum Ccp {
-    /// fmi2LastSuccessfulTime (0 where it cannot be read).
+    /// The FMU's own time: fmi2LastSuccessfulTime, or FMI 3.0's variable
+    /// `time` (0 where it cannot be read).
     Current,
     Off(f64),
 }

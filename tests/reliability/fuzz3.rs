@@ -5,13 +5,14 @@
 //! message for every status that is not fmi3OK; values read must be finite,
 //! a step's reported times consistent, and every state and instance freed.
 
-use super::fuzz::{euler_step, real, step, vr, Categories, StateStore, Vr};
+use super::fuzz::{euler_step, real, step, vr, Categories, Ccp, StateStore, Vr};
+use super::harness::text;
 use super::*;
 
 use fmi_sys::fmi3::*;
 use movable_bridge_powertrain::fmi3::api::*;
 use movable_bridge_powertrain::fmi3::model_exchange::*;
-use std::ffi::{c_char, CStr, CString};
+use std::ffi::{CStr, CString};
 use std::ptr::{null, null_mut};
 use std::sync::Mutex;
 
@@ -29,15 +30,6 @@ const TIME: u32 = 0;
 #[derive(Default)]
 struct Log3 {
     messages: Mutex<Vec<(fmi3Status, String, String)>>,
-}
-
-fn text(p: *const c_char) -> String {
-    if p.is_null() {
-        "<NULL>".into()
-    } else {
-        // SAFETY: the FMU passes NUL-terminated strings.
-        unsafe { CStr::from_ptr(p) }.to_string_lossy().into_owned()
-    }
 }
 
 unsafe extern "C" fn log_message(env: fmi3InstanceEnvironment, status: fmi3Status, category: fmi3String, message: fmi3String) {
@@ -61,13 +53,6 @@ fn token() -> &'static CStr {
 }
 
 // -- The calls ----------------------------------------------------------------
-
-#[derive(Clone, Copy, Debug)]
-pub enum Ccp {
-    /// The FMU's own time, read from `time` (0 where it cannot be read).
-    Current,
-    Off(f64),
-}
 
 #[derive(Clone, Debug)]
 pub enum Call3 {
