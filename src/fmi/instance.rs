@@ -12,7 +12,7 @@
 
 use super::description::{by_vr, Causality, LogCategory, VarInfo, Variability, DEFAULT_TOLERANCE, ENUM_TYPES, TIME_VR};
 use super::logging::{Logger, Num, Status};
-use super::state_machine::{self, Call, Phase, Refusal};
+use super::state_machine::{self, Call, Interface, Phase, Refusal};
 use super::value::{Kind, Value};
 use super::variables::{self, Binding, Calculated, Refused};
 use super::Standard;
@@ -180,7 +180,12 @@ impl Instance {
     /// The one check of the calling sequence, before a call does anything.
     pub(crate) fn enter(&self, f: impl Call) -> Result<(), Status> {
         self.call.set(f.name());
-        match state_machine::check(f.allowed(), self.run.state) {
+        let checked = state_machine::check(f.allowed(), self.run.state);
+        let mine = Interface::of(self.model_exchange);
+        if let (Some(theirs), false) = (f.interface().filter(|&i| i != mine), checked == Err(Refusal::Fatal)) {
+            return Err(self.error(format!("a {} function, but this instance was instantiated for {}", theirs.name(), mine.name())));
+        }
+        match checked {
             Ok(()) => Ok(()),
             Err(Refusal::Fatal) => {
                 self.log.status(

@@ -120,12 +120,41 @@ pub(crate) const fn mask(phases: &[Phase]) -> u16 {
     m
 }
 
+/// The interface an instance was made for, and that some functions belong to.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum Interface {
+    CoSimulation,
+    ModelExchange,
+}
+
+impl Interface {
+    pub(crate) fn of(model_exchange: bool) -> Interface {
+        if model_exchange {
+            Interface::ModelExchange
+        } else {
+            Interface::CoSimulation
+        }
+    }
+
+    pub(crate) fn name(self) -> &'static str {
+        match self {
+            Interface::CoSimulation => "Co-Simulation",
+            Interface::ModelExchange => "Model Exchange",
+        }
+    }
+}
+
 /// A function of a face's C API, with its row of the face's table.
 pub(crate) trait Call: Copy {
     /// The C name, for log messages.
     fn name(self) -> &'static str;
     /// The phases in which the function may be called.
     fn allowed(self) -> u16;
+    /// The one interface whose instances may call the function, where the
+    /// phases do not already tell: FMI 3.0's Event Mode is a phase of both.
+    fn interface(self) -> Option<Interface> {
+        None
+    }
 }
 
 /// Why a call is refused before it does anything.

@@ -1,14 +1,15 @@
-//! The state table of the FMI 3.0 Co-Simulation face: the phases (the
-//! core's) in which each FMI 3.0 function may be called, as FMI 3.0 §4.2
-//! and its Co-Simulation state machine (with Event Mode) allow. Every export
-//! goes through the core's one check (`Instance::enter`) with its row.
+//! The state table of the FMI 3.0 face: the phases (the core's) in which
+//! each FMI 3.0 function may be called, as FMI 3.0's Co-Simulation (with
+//! Event Mode) and Model Exchange state machines allow, and the interface a
+//! function belongs to where the phases do not tell. Every export goes
+//! through the core's one check (`Instance::enter`) with its row.
 //!
-//! Functions of capabilities this FMU does not have (Model Exchange,
-//! Scheduled Execution, clocks, configuration mode, derivatives) are
-//! allowed wherever an instance lives, so that the answer is the reason
-//! ("not supported: ...") rather than a state complaint.
+//! Functions of capabilities this FMU does not have (Scheduled Execution,
+//! clocks, configuration mode, derivatives) are allowed wherever an
+//! instance lives, so that the answer is the reason ("not supported: ...")
+//! rather than a state complaint.
 
-use crate::fmi::state_machine::{mask, Call, Phase};
+use crate::fmi::state_machine::{mask, Call, Interface, Phase};
 
 /// Every function of the FMI 3.0 API (fmi3Functions.h).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -250,12 +251,35 @@ pub(crate) const fn allowed(f: Function) -> u16 {
 // fmi3GetVersion does no state check: the table must allow it everywhere.
 const _: () = assert!(allowed(Function::GetVersion) == EVERYWHERE);
 
+/// The interface a function belongs to where the phases do not tell. From
+/// Event Mode, which both interfaces have, a Co-Simulation instance goes on
+/// to Step Mode and a Model Exchange one to Continuous-Time Mode; each
+/// interface's run and mode functions work only on its own run. The
+/// queries of the model's sizes and nominals answer for both.
+pub(crate) const fn interface(f: Function) -> Option<Interface> {
+    use Function as F;
+    match f {
+        F::EnterStepMode | F::DoStep => Some(Interface::CoSimulation),
+        F::EnterContinuousTimeMode
+        | F::CompletedIntegratorStep
+        | F::SetTime
+        | F::SetContinuousStates
+        | F::GetContinuousStateDerivatives
+        | F::GetEventIndicators
+        | F::GetContinuousStates => Some(Interface::ModelExchange),
+        _ => None,
+    }
+}
+
 impl Call for Function {
     fn name(self) -> &'static str {
         Function::name(self)
     }
     fn allowed(self) -> u16 {
         allowed(self)
+    }
+    fn interface(self) -> Option<Interface> {
+        interface(self)
     }
 }
 

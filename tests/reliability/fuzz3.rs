@@ -1,4 +1,5 @@
-//! Fuzzing the FMI 3.0 C API: random call sequences with random arguments,
+//! Fuzzing the FMI 3.0 C API (and the refusals it found): random call
+//! sequences with random arguments,
 //! as `fuzz.rs` does for FMI 2.0, through Co-Simulation instances (with and
 //! without early return and Event Mode) and Model Exchange instances. Every
 //! call must answer a valid status, never fmi3Fatal (a caught panic), with a
@@ -23,6 +24,11 @@ const FATAL: fmi3Status = fmi3Status_fmi3Fatal;
 
 /// Value reference of the independent variable `time` (FMI 3.0 only).
 const TIME: u32 = 0;
+
+/// Value reference of the input `emergencyStop`.
+fn estop() -> u32 {
+    super::harness::vr("emergencyStop")
+}
 
 // -- An instance and its logger ---------------------------------------------
 
@@ -91,6 +97,13 @@ pub enum Call3 {
     GetArrays(u8),
     EnterContinuousTimeMode,
     CompletedIntegratorStep,
+    /// An emergency stop as a PLC sets it: through Event Mode where the
+    /// instance uses it (EnterEventMode, set, UpdateDiscreteStates,
+    /// EnterStepMode), else set between steps.
+    EmergencyStop,
+    /// `n` steps of 0.1 s from the FMU's time, handling each early return
+    /// as an importer does (Event Mode and back where it is used).
+    Run(u8),
 }
 
 fn call3() -> impl Strategy<Value = Call3> {
@@ -131,7 +144,19 @@ fn call3() -> impl Strategy<Value = Call3> {
         2 => (0u8..8).prop_map(Call3::GetArrays),
         2 => Just(Call3::EnterContinuousTimeMode),
         1 => Just(Call3::CompletedIntegratorStep),
+        3 => Just(Call3::EmergencyStop),
+        4 => (1u8..30).prop_map(Call3::Run),
     ]
+}
+
+/// The interface a call belongs to, where it belongs to one: the other
+/// interface's instances must refuse it.
+fn interface_of(call: &Call3) -> Option<bool> {
+    match call {
+        Call3::EnterStepMode | Call3::DoStep { .. } => Some(false),
+        Call3::EnterContinuousTimeMode | Call3::CompletedIntegratorStep | Call3::SetTime(_) | Call3::SetStates(_) => Some(true),
+        _ => None,
+    }
 }
 
 /// An instance, the FMU states taken from it and serialized blobs.
@@ -142,6 +167,8 @@ struct Driver3 {
     store: StateStore,
     /// Model Exchange: the time last set.
     time: f64,
+    /// Steps that returned early at an event, in `Run`.
+    early_returns: usize,
 }
 
 impl Driver3 {
@@ -170,18 +197,36 @@ impl Driver3 {
             }
         };
         assert!(!c.is_null(), "instantiation refused: {:?}", log.messages.lock().unwrap());
-        Driver3 { c, log, kind, store: StateStore::default(), time: 0.0 }
+        Driver3 { c, log, kind, store: StateStore::default(), time: 0.0, early_returns: 0 }
     }
 
     fn messages(&self) -> Vec<(fmi3Status, String, String)> {
         self.log.messages.lock().unwrap().clone()
     }
 
-    /// One call; its status. Asserts what an OK answer must hold.
+    /// fmi3UpdateDiscreteStates, as an importer in Event Mode calls it.
+    fn update(&mut self) -> fmi3Status {
+        self.apply(&Call3::UpdateDiscreteStates)
+    }
+
+    /// One call; its status. Asserts what an OK answer must hold, and that
+    /// the other interface's functions are refused.
     fn apply(&mut self, call: &Call3) -> fmi3Status {
+        let s = self.call(call);
+        if let Some(model_exchange) = interface_of(call) {
+            if model_exchange != matches!(self.kind, Kind3::ModelExchange) {
+                assert_eq!(s, ERROR, "{call:?} on a {:?} instance", self.kind);
+            }
+        }
+        s
+    }
+
+    fn call(&mut self, call: &Call3) -> fmi3Status {
         let c = self.c;
-        // SAFETY: `c` is live; every array passed holds the count passed;
-        // states are this FMU's (or NULL), freed only through FreeState.
+        // SAFETY: `c` is live; every array passed holds at least the count
+        // passed, but for the NULL arrays of NullArgs (NULL with a count,
+        // which the FMU must refuse unread); states are this FMU's (or
+        // NULL), freed only through FreeState.
         unsafe {
             match call {
                 Call3::Enter { tol, start, stop } => {
@@ -198,7 +243,10 @@ impl Driver3 {
                     let (mut need, mut terminate, mut nominals, mut values, mut defined, mut next) = (true, true, true, true, true, f64::NAN);
                     let s = fmi3UpdateDiscreteStates(c, &mut need, &mut terminate, &mut nominals, &mut values, &mut defined, &mut next);
                     if s == OK {
-                        assert!(!defined || next.is_finite(), "a next event time that is defined must be a time: {next}");
+                        assert!(!defined, "the model has no time events, yet a next event time {next} is defined");
+                        if matches!(self.kind, Kind3::CoSimulation { .. }) {
+                            assert!(!need && !nominals && !values, "a Co-Simulation event iteration that needs more: {need} {nominals} {values}");
+                        }
                     }
                     s
                 }
@@ -279,13 +327,19 @@ impl Driver3 {
                     let s = fmi3DoStep(c, t, *h, false, &mut event, &mut terminate, &mut early, &mut last);
                     let early_allowed = matches!(self.kind, Kind3::CoSimulation { early_return: true, .. });
                     let event_mode = matches!(self.kind, Kind3::CoSimulation { event_mode: true, .. });
+                    // The standard leaves the outputs undefined on Discard and
+                    // lets a full step end short of t + h; this FMU reports
+                    // the time it reached in both, and a full step at its end.
                     if s == OK || s == DISCARD {
                         let end = t + h;
-                        assert!(last.is_finite() && last >= t && last <= end, "step {t} + {h}: lastSuccessfulTime {last}");
+                        assert!(last.is_finite() && last >= t && last <= end, "step {t} + {h}: lastSuccessfulTime {last} (this FMU's contract)");
                         assert!(!early || early_allowed, "an early return that was not allowed");
                         assert!(!event || event_mode, "eventHandlingNeeded without Event Mode");
+                        if s == OK && early {
+                            assert!(last < end, "an early return at the step's end {end}");
+                        }
                         if s == OK && !early {
-                            assert!((last - end).abs() <= 1e-12 * end.abs().max(1.0), "a full step ends at {end}, not {last}");
+                            assert!((last - end).abs() <= 1e-12 * end.abs().max(1.0), "a full step ends at {end}, not {last} (this FMU's contract)");
                         }
                     }
                     s
@@ -360,6 +414,48 @@ impl Driver3 {
                     }
                     s
                 }
+                Call3::EmergencyStop => {
+                    let stop = [estop()];
+                    if matches!(self.kind, Kind3::CoSimulation { event_mode: true, .. }) {
+                        for status in [fmi3EnterEventMode(c), fmi3SetBoolean(c, stop.as_ptr(), 1, &true, 1), self.update(), fmi3EnterStepMode(c)] {
+                            if status != OK {
+                                return status;
+                            }
+                        }
+                        OK
+                    } else {
+                        fmi3SetBoolean(c, stop.as_ptr(), 1, &true, 1)
+                    }
+                }
+                Call3::Run(n) => {
+                    let mut done = 0;
+                    while done < *n {
+                        let mut t = 0.0;
+                        if fmi3GetFloat64(c, &TIME, 1, &mut t, 1) != OK {
+                            t = 0.0;
+                        }
+                        let s = self.apply(&Call3::DoStep { ccp: Ccp::Off(t), h: 0.1 });
+                        if s != OK {
+                            return s;
+                        }
+                        let mut now = t;
+                        fmi3GetFloat64(c, &TIME, 1, &mut now, 1);
+                        if now < t + 0.1 {
+                            // Returned early, at an event: the PLC reacts in Event Mode where it uses it.
+                            self.early_returns += 1;
+                            if matches!(self.kind, Kind3::CoSimulation { event_mode: true, .. }) {
+                                for status in [fmi3EnterEventMode(c), self.update(), fmi3EnterStepMode(c)] {
+                                    if status != OK {
+                                        return status;
+                                    }
+                                }
+                            }
+                        } else {
+                            done += 1;
+                        }
+                    }
+                    OK
+                }
                 Call3::EnterContinuousTimeMode => fmi3EnterContinuousTimeMode(c),
                 Call3::CompletedIntegratorStep => {
                     let (mut enter, mut terminate) = (true, true);
@@ -396,6 +492,7 @@ fn kind3() -> impl Strategy<Value = Kind3> {
 pub(crate) fn random_fmi3_call_sequences_never_crash_always_answer_and_always_free() {
     let start = Instant::now();
     let counts = std::cell::RefCell::new([0usize; 5]);
+    let early = std::cell::RefCell::new(0usize);
     let mut r = runner(2000);
     // Half the sequences start from a running instance, to get past the
     // set-up into stepping, events, states and their bytes.
@@ -427,20 +524,58 @@ pub(crate) fn random_fmi3_call_sequences_never_crash_always_answer_and_always_fr
                 prop_assert_eq!(m.last().unwrap().0, s, "call {} {:?}: the message has the call's status", i, call);
             }
         }
-        prop_assert!(!d.messages().iter().any(|m| m.2.contains("internal failure")), "{:?}", d.messages());
+        // "internal failure" (a caught panic) or "internal inconsistency": a defect, never an answer.
+        prop_assert!(!d.messages().iter().any(|m| m.2.contains("internal")), "{:?}", d.messages());
+        *early.borrow_mut() += d.early_returns;
         d.finish();
         Ok(())
     });
     let c = counts.borrow();
     eprintln!(
-        "random FMI 3.0 call sequences: {:.2?}; answers: {} OK, {} Warning, {} Discard, {} Error",
+        "random FMI 3.0 call sequences: {:.2?}; answers: {} OK, {} Warning, {} Discard, {} Error; {} early returns at events",
         start.elapsed(),
         c[0],
         c[1],
         c[2],
-        c[3]
+        c[3],
+        early.borrow()
     );
     if let Err(e) = result {
         panic!("{e}");
     }
+}
+
+/// Found by the fuzzer: Event Mode is a phase of both interfaces, and from
+/// it a Model Exchange instance accepted fmi3EnterStepMode (its next
+/// fmi3DoStep then failed on an "internal inconsistency"), a Co-Simulation
+/// one fmi3EnterContinuousTimeMode. Each is now refused by name, and the
+/// instance goes on in its own interface.
+#[test]
+pub(crate) fn the_other_interfaces_functions_are_refused_by_name() {
+    let refused = |d: &mut Driver3, call: Call3, theirs: &str, mine: &str| {
+        assert_eq!(d.apply(&call), ERROR, "{call:?}");
+        let (status, _, text) = d.messages().last().cloned().unwrap();
+        assert_eq!(status, ERROR);
+        assert!(text.contains(&format!("a {theirs} function, but this instance was instantiated for {mine}")), "{text}");
+    };
+    let start = Call3::Enter { tol: None, start: 0.0, stop: None };
+
+    let mut me = Driver3::new(Kind3::ModelExchange);
+    assert_eq!((me.apply(&start), me.apply(&Call3::Exit)), (OK, OK));
+    refused(&mut me, Call3::EnterStepMode, "Co-Simulation", "Model Exchange");
+    refused(&mut me, Call3::DoStep { ccp: Ccp::Off(0.0), h: 0.1 }, "Co-Simulation", "Model Exchange");
+    assert_eq!(me.apply(&Call3::UpdateDiscreteStates), OK);
+    assert_eq!(me.apply(&Call3::EnterContinuousTimeMode), OK);
+    assert_eq!(me.apply(&Call3::EulerStep(1e-3)), OK);
+    me.finish();
+
+    let mut cs = Driver3::new(Kind3::CoSimulation { event_mode: true, early_return: true });
+    assert_eq!((cs.apply(&start), cs.apply(&Call3::Exit)), (OK, OK));
+    refused(&mut cs, Call3::EnterContinuousTimeMode, "Model Exchange", "Co-Simulation");
+    refused(&mut cs, Call3::SetTime(0.5), "Model Exchange", "Co-Simulation");
+    assert_eq!(cs.apply(&Call3::EnterStepMode), OK);
+    refused(&mut cs, Call3::CompletedIntegratorStep, "Model Exchange", "Co-Simulation");
+    assert_eq!(cs.apply(&Call3::Run(20)), OK);
+    assert!(cs.messages().iter().all(|m| !m.2.contains("internal")));
+    cs.finish();
 }
