@@ -298,21 +298,47 @@ pub struct Driver {
     store: StateStore,
     /// Model Exchange: the time last set.
     time: f64,
+    model_exchange: bool,
+}
+
+/// Whether a call belongs to Model Exchange (true) or Co-Simulation
+/// (false) alone: the other interface's instances must refuse it.
+fn interface_of(call: &Call) -> Option<bool> {
+    match call {
+        Call::DoStep { .. } | Call::Cancel => Some(false),
+        Call::SetTime(_)
+        | Call::SetStates(_)
+        | Call::EulerStep(_)
+        | Call::EnterEventMode
+        | Call::NewDiscreteStates
+        | Call::EnterContinuousTimeMode
+        | Call::CompletedIntegratorStep => Some(true),
+        _ => None,
+    }
 }
 
 impl Driver {
     pub fn new() -> Driver {
-        Driver { f: Fmu::new(), store: StateStore::default(), time: 0.0 }
+        Driver { f: Fmu::new(), store: StateStore::default(), time: 0.0, model_exchange: false }
     }
 
     /// An instance for Model Exchange.
     pub fn model_exchange() -> Driver {
         let f = Fmu::try_new(c"reliability-me", fmi2Type_fmi2ModelExchange, &description().guid).expect("fmi2Instantiate");
-        Driver { f, store: StateStore::default(), time: 0.0 }
+        Driver { f, store: StateStore::default(), time: 0.0, model_exchange: true }
     }
 
-    /// One call; its status.
+    /// One call; its status. Asserts what an OK answer must hold, and that
+    /// the other interface's functions are refused.
     pub fn apply(&mut self, call: &Call) -> fmi2Status {
+        let s = self.call(call);
+        if interface_of(call).is_some_and(|me| me != self.model_exchange) {
+            assert_eq!(s, ERROR, "{call:?} on a{} instance", if self.model_exchange { " Model Exchange" } else { " Co-Simulation" });
+        }
+        s
+    }
+
+    fn call(&mut self, call: &Call) -> fmi2Status {
         let c = self.f.c;
         // SAFETY: `c` is live; every array passed holds the count passed;
         // states are this FMU's (or NULL), freed only through FreeState.
@@ -503,7 +529,8 @@ pub(crate) fn random_call_sequences_never_crash_always_answer_and_always_free() 
                 prop_assert_eq!(m.last().unwrap().status, s, "call {} {:?}: the message has the call's status", i, call);
             }
         }
-        prop_assert!(!d.f.messages().iter().any(|m| m.text.contains("internal failure")), "{:?}", d.f.messages());
+        // "internal failure" (a caught panic) or "internal inconsistency": a defect, never an answer.
+        prop_assert!(!d.f.messages().iter().any(|m| m.text.contains("internal")), "{:?}", d.f.messages());
         d.finish();
         Ok(())
     });
