@@ -181,9 +181,13 @@ impl Instance {
     pub(crate) fn enter(&self, f: impl Call) -> Result<(), Status> {
         self.call.set(f.name());
         let checked = state_machine::check(f.allowed(), self.run.state);
-        let mine = Interface::of(self.model_exchange);
-        if let (Some(theirs), false) = (f.interface().filter(|&i| i != mine), checked == Err(Refusal::Fatal)) {
-            return Err(self.error(format!("a {} function, but this instance was instantiated for {}", theirs.name(), mine.name())));
+        // A broken instance answers Fatal to everything; a live one refuses
+        // the other interface's functions before asking the phase.
+        if checked != Err(Refusal::Fatal) {
+            let mine = Interface::of(self.model_exchange);
+            if let Some(theirs) = f.interface().filter(|&i| i != mine) {
+                return Err(self.error(format!("a {} function, but this instance was instantiated for {}", theirs.name(), mine.name())));
+            }
         }
         match checked {
             Ok(()) => Ok(()),

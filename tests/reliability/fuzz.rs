@@ -247,7 +247,8 @@ impl StateStore {
 /// The importer's explicit Euler step of `h` from the states `get_states`
 /// reads, along the derivatives `get_derivatives` reads, to `*time + h`
 /// (set by `set_time`, then the new states by `set_states`): the first
-/// status that is not OK, or the last one.
+/// status of `get_states`, `get_derivatives` and `set_time` that is not OK
+/// (all three are called), or that of `set_states`.
 pub(crate) fn euler_step(
     time: &mut f64,
     h: f64,

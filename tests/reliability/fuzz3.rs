@@ -1,7 +1,7 @@
 //! Fuzzing the FMI 3.0 C API (and the refusals it found): random call
-//! sequences with random arguments,
-//! as `fuzz.rs` does for FMI 2.0, through Co-Simulation instances (with and
-//! without early return and Event Mode) and Model Exchange instances. Every
+//! sequences with random arguments, as `fuzz.rs` does for FMI 2.0, through
+//! Co-Simulation instances (with and without early return and Event Mode)
+//! and Model Exchange instances. Every
 //! call must answer a valid status, never fmi3Fatal (a caught panic), with a
 //! message for every status that is not fmi3OK; values read must be finite,
 //! a step's reported times consistent, and every state and instance freed.
@@ -167,7 +167,9 @@ struct Driver3 {
     store: StateStore,
     /// Model Exchange: the time last set.
     time: f64,
-    /// Steps that returned early at an event, in `Run`.
+    /// Whether the last step returned early, at an event.
+    returned_early: bool,
+    /// Steps that returned early.
     early_returns: usize,
 }
 
@@ -197,11 +199,16 @@ impl Driver3 {
             }
         };
         assert!(!c.is_null(), "instantiation refused: {:?}", log.messages.lock().unwrap());
-        Driver3 { c, log, kind, store: StateStore::default(), time: 0.0, early_returns: 0 }
+        Driver3 { c, log, kind, store: StateStore::default(), time: 0.0, returned_early: false, early_returns: 0 }
     }
 
     fn messages(&self) -> Vec<(fmi3Status, String, String)> {
         self.log.messages.lock().unwrap().clone()
+    }
+
+    /// A Co-Simulation instance made with eventModeUsed.
+    fn uses_event_mode(&self) -> bool {
+        matches!(self.kind, Kind3::CoSimulation { event_mode: true, .. })
     }
 
     /// fmi3UpdateDiscreteStates, as an importer in Event Mode calls it.
@@ -326,7 +333,9 @@ impl Driver3 {
                     let (mut event, mut terminate, mut early, mut last) = (true, true, true, f64::NAN);
                     let s = fmi3DoStep(c, t, *h, false, &mut event, &mut terminate, &mut early, &mut last);
                     let early_allowed = matches!(self.kind, Kind3::CoSimulation { early_return: true, .. });
-                    let event_mode = matches!(self.kind, Kind3::CoSimulation { event_mode: true, .. });
+                    let event_mode = self.uses_event_mode();
+                    self.returned_early = s == OK && early;
+                    self.early_returns += usize::from(self.returned_early);
                     // The standard leaves the outputs undefined on Discard and
                     // lets a full step end short of t + h; this FMU reports
                     // the time it reached in both, and a full step at its end.
@@ -416,7 +425,7 @@ impl Driver3 {
                 }
                 Call3::EmergencyStop => {
                     let stop = [estop()];
-                    if matches!(self.kind, Kind3::CoSimulation { event_mode: true, .. }) {
+                    if self.uses_event_mode() {
                         for status in [fmi3EnterEventMode(c), fmi3SetBoolean(c, stop.as_ptr(), 1, &true, 1), self.update(), fmi3EnterStepMode(c)] {
                             if status != OK {
                                 return status;
@@ -430,20 +439,13 @@ impl Driver3 {
                 Call3::Run(n) => {
                     let mut done = 0;
                     while done < *n {
-                        let mut t = 0.0;
-                        if fmi3GetFloat64(c, &TIME, 1, &mut t, 1) != OK {
-                            t = 0.0;
-                        }
-                        let s = self.apply(&Call3::DoStep { ccp: Ccp::Off(t), h: 0.1 });
+                        let s = self.apply(&Call3::DoStep { ccp: Ccp::Current, h: 0.1 });
                         if s != OK {
                             return s;
                         }
-                        let mut now = t;
-                        fmi3GetFloat64(c, &TIME, 1, &mut now, 1);
-                        if now < t + 0.1 {
-                            // Returned early, at an event: the PLC reacts in Event Mode where it uses it.
-                            self.early_returns += 1;
-                            if matches!(self.kind, Kind3::CoSimulation { event_mode: true, .. }) {
+                        if self.returned_early {
+                            // At an event: the PLC reacts in Event Mode where it uses it.
+                            if self.uses_event_mode() {
                                 for status in [fmi3EnterEventMode(c), self.update(), fmi3EnterStepMode(c)] {
                                     if status != OK {
                                         return status;
