@@ -4,6 +4,7 @@
 
 use super::cycles::Cycles;
 use super::error_scale::{state_scale, Reached};
+use super::pull_out;
 use super::queue::EventQueue;
 use super::types::CycleKind;
 use super::{Event, Inputs, Outputs, SimError, Simulation};
@@ -437,6 +438,9 @@ impl<S: Stepper<N>> Integration<S> {
         let mut steps = 0u64;
         let k = self.pt.shaft.k;
         let mut stalled = 0u32;
+        // Whether a pull-out can happen in the current modes (renewed at each
+        // mode change): the watch then costs other drives a flag test a span.
+        let mut pull_out_watched = self.pt.may_pull_out();
         while t_end > self.t {
             // The step under way is read in place: it is several hundred
             // bytes, and copying it out cost more than the peak search.
@@ -452,6 +456,7 @@ impl<S: Stepper<N>> Integration<S> {
             if t_end < seg.end {
                 let mut y = seg.dense.eval(t_end);
                 self.pt.hold_invariants(&mut y);
+                pull_out::watch(pull_out_watched, &self.pt, &seg.dense, (self.t, &self.y), (t_end, &y), on_event);
                 Self::commit(&mut self.peak, &mut self.peak_time, k, self.t, seg, t_end, &y);
                 self.t = t_end;
                 self.y = y;
@@ -466,6 +471,7 @@ impl<S: Stepper<N>> Integration<S> {
                 }
             }
             self.pt.hold_invariants(&mut y);
+            pull_out::watch(pull_out_watched, &self.pt, &self.seg.dense, (self.t, &self.y), (end, &y), on_event);
             Self::commit(&mut self.peak, &mut self.peak_time, k, self.t, &self.seg, end, &y);
             self.t = end;
             self.y = y;
@@ -481,6 +487,7 @@ impl<S: Stepper<N>> Integration<S> {
                 self.apply(s);
                 self.settle_and_restart(None);
                 self.flush_queue(on_event);
+                pull_out_watched = self.pt.may_pull_out();
             }
         }
         // Cycles recognised by a step that reaches past `t_end` are reported now.

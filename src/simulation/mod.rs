@@ -6,6 +6,7 @@
 //! - `engine`: the integration itself, one per Runge-Kutta pair;
 //! - `error_scale`: the error weights, from the data and what the run reached;
 //! - `queue`: events located between two `advance` calls, until reported;
+//! - `pull_out`: a driving squirrel-cage motor that slows below breakdown;
 //! - `snapshot`: the byte format of a run;
 //! - [`exchange`]: the same model for an importer's own solver (Model Exchange).
 
@@ -14,6 +15,7 @@ mod engine;
 mod error_scale;
 pub mod exchange;
 mod exchange_snapshot;
+mod pull_out;
 mod queue;
 mod snapshot;
 pub mod types;

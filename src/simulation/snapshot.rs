@@ -314,11 +314,13 @@ fn encode_event(e: &Event) -> (f64, f64, f64) {
         Event::Cycles { t, kind: CycleKind::StickSlip } => (6.0, t, 0.0),
         Event::Cycles { t, kind: CycleKind::SelfExcited } => (6.0, t, 1.0),
         Event::Cycles { t, kind: CycleKind::Bouncing } => (6.0, t, 2.0),
+        // Reported as the run commits it, never queued; encoded all the same.
+        Event::PullOut { t, breakdown_speed } => (7.0, t, breakdown_speed),
     }
 }
 
 fn decode_event(r: &mut WordReader) -> Result<Event, StateError> {
-    let kind = r.count(6.0, "queued event")?;
+    let kind = r.count(7.0, "queued event")?;
     let t = r.finite("queued event time")?;
     let value = r.finite("queued event value")?;
     let flag = || if value == 1.0 { Ok(true) } else if value == 0.0 { Ok(false) } else { Err(StateError::Corrupt { what: "queued event" }) };
@@ -328,6 +330,7 @@ fn decode_event(r: &mut WordReader) -> Result<Event, StateError> {
         2 => Event::BrakeSlips { t, forward: flag()? },
         3 => Event::LiftOff { t },
         4 => Event::Landing { t },
+        7 => Event::PullOut { t, breakdown_speed: value },
         6 => Event::Cycles {
             t,
             kind: match value {
@@ -611,6 +614,7 @@ mod tests {
             Event::Cycles { t: 3.5, kind: CycleKind::StickSlip },
             Event::Cycles { t: 4.0, kind: CycleKind::SelfExcited },
             Event::Cycles { t: 4.5, kind: CycleKind::Bouncing },
+            Event::PullOut { t: 5.0, breakdown_speed: 63.15 },
         ];
         let read = |words: [f64; 3]| {
             let bytes: Vec<u8> = words.iter().flat_map(|w| w.to_le_bytes()).collect();
@@ -621,6 +625,6 @@ mod tests {
             assert_eq!(read([kind, t, value]).unwrap(), e);
         }
         assert!(read([6.0, 1.0, 0.5]).is_err(), "half a cycle kind");
-        assert!(read([7.0, 1.0, 0.0]).is_err(), "no event kind 7");
+        assert!(read([8.0, 1.0, 0.0]).is_err(), "no event kind 8");
     }
 }

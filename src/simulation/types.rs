@@ -95,6 +95,9 @@ pub enum Event {
     /// The run has recognised self-sustained cycles and steps to a tighter
     /// error target from here (`Simulation::MEMORY_PERIODS`).
     Cycles { t: f64, kind: CycleKind },
+    /// A driving squirrel-cage motor falls below its breakdown speed
+    /// (`breakdown_speed`, rad/s): it pulls out. No mode changes there.
+    PullOut { t: f64, breakdown_speed: f64 },
 }
 
 /// The three kinds of self-sustained cycles a run recognises as it goes.
@@ -120,17 +123,18 @@ impl Event {
             | Event::LiftOff { t }
             | Event::Landing { t }
             | Event::DriveBranch { t, .. }
-            | Event::Cycles { t, .. } => t,
+            | Event::Cycles { t, .. }
+            | Event::PullOut { t, .. } => t,
         }
     }
 
     /// A change of the model's modes that the run finds by itself (all but
     /// the emergency stop, which an input causes, and the recognition of
-    /// cycles, which changes no mode): where an importer that allows it gets
+    /// cycles and a motor's pull-out, which change no mode): where an importer that allows it gets
     /// the step back early (FMI 3.0).
     pub fn is_located(&self) -> bool {
         match self {
-            Event::EmergencyStop { .. } | Event::Cycles { .. } => false,
+            Event::EmergencyStop { .. } | Event::Cycles { .. } | Event::PullOut { .. } => false,
             Event::BrakeHeld { .. } | Event::BrakeSlips { .. } | Event::LiftOff { .. } | Event::Landing { .. } | Event::DriveBranch { .. } => true,
         }
     }
@@ -165,6 +169,12 @@ impl fmt::Display for Event {
             Event::LiftOff { t } => write!(f, "deck lifts off its supports at t = {t} s"),
             Event::Landing { t } => write!(f, "deck lands on its supports at t = {t} s"),
             Event::DriveBranch { t, what } => write!(f, "drive law switches at t = {t} s: {}", what.message()),
+            Event::PullOut { t, breakdown_speed } => write!(
+                f,
+                "motor pulls out at t = {t} s: it slows below its breakdown speed of {breakdown_speed} rad/s \
+                 while it drives; below it the motor's torque falls as it slows, so it recovers only if \
+                 the load falls below that torque"
+            ),
             Event::Cycles { t, kind } => {
                 let (what, why) = match kind {
                     CycleKind::StickSlip => ("brake in stick-slip cycles from t = ", "its third hold"),

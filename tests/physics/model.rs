@@ -656,6 +656,90 @@ fn a_motor_stalled_against_the_closed_deck_rests_without_chattering() {
     }
 }
 
+/// The squirrel-cage curve of docs/model.md §3 (Eq. 79-88), written out
+/// here from the manufacturer's data, independent of the library's.
+fn squirrel_cage_torque(m: &movable_bridge_powertrain::model::params::MotorData, s: f64) -> f64 {
+    let (mst, mbd, sb) = (m.mst, m.mbd, m.sb);
+    let a1 = (mst * (1.0 + sb * sb) - 2.0 * mbd * sb) / (mbd - mst);
+    let b = mst * (1.0 + a1 + sb * sb);
+    b * s / (s * s + a1 * s + sb * sb)
+}
+
+#[test]
+fn a_motor_that_cannot_carry_its_load_pulls_out_at_its_breakdown_speed() {
+    // At nominal speed with a load above the breakdown torque (25 against
+    // 19.11 N.m) the squirrel-cage motor slows through its breakdown speed,
+    // (1 - sb) wSync = 63.2 rad/s, and on: its torque falls as it slows.
+    let p = Parameters { load_case: LoadCase::AcceleratingAtSpeed, drive: DriveLaw::SquirrelCage, m2: 25.0, ..Parameters::default() };
+    let w_sync = p.wn / (1.0 - p.motor.sn);
+    let w_bd = (1.0 - p.motor.sb) * w_sync;
+    assert!((w_bd - 63.1546).abs() < 1e-4, "{w_bd}");
+    // The crossing by classic RK4 (h = 1e-5 s) of docs/model.md §1-2's
+    // equations from the steady running state, linear between steps.
+    let rhs = |y: [f64; 3]| {
+        let [theta, w1, w2] = y;
+        let ms = p.k * theta + p.c * (w1 - w2);
+        [w1 - w2, (squirrel_cage_torque(&p.motor, 1.0 - w1 / w_sync) - ms) / p.j1, (ms - p.m2) / p.j2]
+    };
+    let add = |y: [f64; 3], d: [f64; 3], h: f64| [y[0] + h * d[0], y[1] + h * d[1], y[2] + h * d[2]];
+    let (h, mut t, mut y) = (1e-5, 0.0, [p.m2 / p.k, p.wn, p.wn]);
+    let (t_ref, slope) = loop {
+        let k1 = rhs(y);
+        let k2 = rhs(add(y, k1, h / 2.0));
+        let k3 = rhs(add(y, k2, h / 2.0));
+        let k4 = rhs(add(y, k3, h));
+        let next = [0, 1, 2].map(|i| y[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]));
+        if next[1] < w_bd {
+            break (t + h * (y[1] - w_bd) / (y[1] - next[1]), k1[1]);
+        }
+        (t, y) = (t + h, next);
+        assert!(t < 10.0, "the reference never pulls out");
+    };
+    assert!(t_ref > 0.5 && t_ref < 2.0 && slope < 0.0, "t_ref {t_ref}, dw1/dt {slope}");
+    for tol in [1e-5, 1e-7, 1e-9] {
+        // One long step, and 1 ms communication steps: the same one report.
+        for comm in [5.0_f64, 1e-3] {
+            let mut s = sim(p, tol);
+            let mut pull_outs = Vec::new();
+            for i in 1..=(5.0 / comm).round() as usize {
+                pull_outs.extend(run_to(&mut s, comm * i as f64).into_iter().filter(|e| matches!(e, Event::PullOut { .. })).map(|e| (e, s.time())));
+            }
+            let [(Event::PullOut { t, breakdown_speed }, reported_by)] = pull_outs[..] else {
+                panic!("tol {tol:e}, comm {comm}: {pull_outs:?}")
+            };
+            assert!((breakdown_speed - w_bd).abs() < 1e-12 * w_bd, "{breakdown_speed}");
+            // In time, the speed error the tolerance allows (of the largest
+            // speed, wn) over the rate at which the speed passes the point.
+            let allowed = 10.0 * tol * p.wn / slope.abs();
+            assert!((t - t_ref).abs() < allowed, "tol {tol:e}, comm {comm}: at {t}, reference {t_ref}, allowed {allowed:e}");
+            // Reported by the advance whose span holds it.
+            assert!(t <= reported_by && t > reported_by - comm, "tol {tol:e}, comm {comm}: at {t}, reported at {reported_by}");
+        }
+    }
+}
+
+#[test]
+fn no_default_squirrel_cage_run_pulls_out_and_a_braking_one_is_off() {
+    // Opening from rest the motor passes breakdown upward, at speed it runs
+    // above it, and braking, past it downward with the motor off: none of
+    // these is a pull-out.
+    for load_case in [LoadCase::OpeningFromClosed, LoadCase::AcceleratingAtSpeed, LoadCase::BrakingAtFullSpeed] {
+        for direction in [Direction::Opening, Direction::Closing] {
+            for preloaded in [true, false] {
+                let p = Parameters { load_case, direction, preloaded, drive: DriveLaw::SquirrelCage, ..Parameters::default() };
+                let mut s = sim(p, 1e-6);
+                let events = run_to(&mut s, 10.0);
+                assert!(!events.iter().any(|e| matches!(e, Event::PullOut { .. })), "{load_case:?} {direction:?} preloaded {preloaded}: {events:?}");
+            }
+        }
+    }
+    // Braking does pass the breakdown speed (0.6 wSync) on its way down.
+    let p = Parameters { load_case: LoadCase::BrakingAtFullSpeed, drive: DriveLaw::SquirrelCage, ..Parameters::default() };
+    let mut s = sim(p, 1e-6);
+    run_to(&mut s, 10.0);
+    assert!(s.outputs().w1.abs() < 0.1 * p.wn);
+}
+
 /// Every active switching function is non-negative at every point of a fine
 /// grid: a crossing the event location missed would show up here.
 fn assert_no_missed_switch(p: Parameters, tol: f64, stop_at: Option<f64>, t_end: f64, what: &str) {

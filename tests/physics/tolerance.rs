@@ -477,19 +477,29 @@ fn a_self_excited_cycle_tightens_the_target_and_a_snapshot_keeps_the_count() {
     // The second swing that keeps its size ends at 0.48 s (this drive line
     // forgets within 0.86 periods, so two tell the cycle): at 0.45 s one
     // is counted, the cycle not yet recognised.
-    assert_eq!(events_to(&mut a, 0.45), []);
+    // The motor swings through its breakdown speed, and each fall below it
+    // is logged as a pull-out (no mode change): set apart here.
+    let split = |events: Vec<Event>| -> (Vec<Event>, Vec<Event>) { events.into_iter().partition(|e| matches!(e, Event::PullOut { .. })) };
+    let (pull_outs, others) = split(events_to(&mut a, 0.45));
+    assert_eq!(others, []);
+    assert!(!pull_outs.is_empty(), "test premise: the motor swings below its breakdown speed");
     assert_eq!(a.local_target(), loose);
     let mut bytes = Vec::new();
     a.serialize(&mut bytes);
     let mut b = Simulation::deserialize(&bytes, &p).expect("own state");
+    let mut pull_outs = Vec::new();
     for s in [&mut a, &mut b] {
         // Recognised at the second swing that keeps its size, once, and logged.
-        let events = events_to(s, 1.5);
+        let (mut pulls, events) = split(events_to(s, 1.5));
         assert!(matches!(events[..], [Event::Cycles { t, kind: CycleKind::SelfExcited }] if (0.45..0.5).contains(&t)), "{events:?}");
         assert!((s.local_target() - 1e-7 * 0.1 * 1e-2).abs() <= 1e-22, "target {:e} at 1.5 s", s.local_target());
-        assert_eq!(events_to(s, 4.0), []);
+        let (later, events) = split(events_to(s, 4.0));
+        assert_eq!(events, []);
+        pulls.extend(later);
+        pull_outs.push(pulls);
     }
     assert_eq!((a.outputs(), a.stats()), (b.outputs(), b.stats()));
+    assert_eq!(pull_outs[0], pull_outs[1], "the restored run reports the same pull-outs");
     for load_case in [LoadCase::OpeningFromClosed, LoadCase::AcceleratingAtSpeed, LoadCase::BrakingAtFullSpeed] {
         for drive in [DriveLaw::Constant, DriveLaw::SquirrelCage, DriveLaw::SlipRing, DriveLaw::External] {
             for law in [BrakeLaw::Constant, BrakeLaw::Smoothed] {
