@@ -50,6 +50,7 @@ class Variant:
     result: object = None
     calculated: dict = field(default_factory=dict)
     rules: dict = field(default_factory=dict)   # rule.nen and rule.damped this row is compared with
+    pull_outs: list = field(default_factory=list)  # the FMU's logEvents lines of a motor that pulls out
 
     @property
     def load_case_label(self):
@@ -122,10 +123,12 @@ class Refused(Exception):
 
 
 def simulate(unzipdir, md, variant, stop_time, output_interval):
-    """One run through FMPy, exactly as a user would; returns the result and
-    the calculated parameters (read back from the FMU itself)."""
+    """One run through FMPy, exactly as a user would; returns the result,
+    the calculated parameters (read back from the FMU itself) and the FMU's
+    logEvents lines of a motor that pulls out (docs/model.md §3)."""
     calculated = {}
     errors = []
+    pull_outs = []
     vrs = {v.name: v.valueReference for v in md.modelVariables}
 
     def grab_calculated(t, recorder):
@@ -135,16 +138,20 @@ def simulate(unzipdir, md, variant, stop_time, output_interval):
         return True
 
     def logger(component, instance, status, category, message):
+        text = message.decode("utf-8", "replace")
         if status >= 3:  # fmi2Error, fmi2Fatal
-            errors.append(message.decode("utf-8", "replace"))
+            errors.append(text)
+        elif category == b"logEvents" and "motor pulls out" in text:
+            pull_outs.append(text)
 
     try:
+        # debug_logging switches the FMU's logEvents on (a few lines a run).
         result = simulate_fmu(unzipdir, model_description=md, start_values=variant.start_values,
                               stop_time=stop_time, output_interval=output_interval, logger=logger,
-                              output=SIGNALS, step_finished=grab_calculated, validate=False)
+                              debug_logging=True, output=SIGNALS, step_finished=grab_calculated, validate=False)
     except FMICallException as e:
         raise Refused(errors[0] if errors else str(e)) from None
-    return result, calculated
+    return result, calculated, pull_outs
 
 
 def dynamic_reduction(peak, ref_peak, m2):
@@ -203,7 +210,7 @@ def run(fmu=DEFAULT_FMU, out=DEFAULT_OUT, stop_time=10.0, output_interval=0.005,
         for i, v in enumerate(vs, 1):
             t0 = time.perf_counter()
             try:
-                v.result, v.calculated = simulate(unzipdir, md, v, stop_time, output_interval)
+                v.result, v.calculated, v.pull_outs = simulate(unzipdir, md, v, stop_time, output_interval)
             except Refused as e:
                 where = os.path.basename(bridge) if bridge else "the default data"
                 raise BridgeFileError(f"{where}: the FMU refuses the data ({v.load_case_label}, {v.name}): {e}") from None
@@ -219,6 +226,9 @@ def run(fmu=DEFAULT_FMU, out=DEFAULT_OUT, stop_time=10.0, output_interval=0.005,
     rows = table_rows(vs, p["M2"])
     log("")
     log(format_table(rows))
+    for v in vs:
+        for line in v.pull_outs:
+            log(f"\nnote: load case {v.load_case_label}, {v.name}: {line}")
     log(f"\n{len(vs)} runs in {elapsed:.2f} s")
     written = write_outputs(out, rows, vs, md, p, given, bridge, stop_time, plots, whole_dir=bool(bridge))
     log("written: " + ", ".join(os.path.relpath(x) for x in written))

@@ -136,6 +136,15 @@ def results_tables(rows):
     return "".join(out)
 
 
+def pull_out_warnings(vs):
+    """A paragraph per run whose squirrel-cage motor pulls out (the FMU's own
+    logEvents line): its peak is that of an overloaded drive."""
+    return "".join(
+        f"<p class=warn>Load case {esc(v.load_case_label)}, {esc(v.name)}: {esc(line)}. The drive is overloaded here "
+        "(or a swing took the motor below its breakdown speed): this run's peak is not that of the drive's "
+        "designed operation.</p>" for v in vs for line in v.pull_outs)
+
+
 def notes(rows, p):
     out = ["<p class=note><b>Peak</b> is the FMU's <code>peakSpringTorque</code>: the exact largest |k (φ1 − φ2)| "
            "over the run, found on the stepper's own interpolant, not at the output samples. A negative margin "
@@ -191,6 +200,7 @@ def write(path, rows, vs, md, p, given, bridge, figures, stop_time):
 
 <h2>3. Peak spring torques and the design rules</h2>
 {results_tables(rows)}
+{pull_out_warnings(vs)}
 {notes(rows, p)}
 
 <h2>4. Figures</h2>
