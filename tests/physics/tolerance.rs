@@ -445,6 +445,32 @@ fn self_excited_set() -> (Parameters, Inputs) {
     (p, Inputs { drive_torque: 9.890327876375814, ..Inputs::default() })
 }
 
+/// The 14 runs of odd seeds 1-2399 (72 000 sets of the test above) that
+/// miss 10 tol, by seed and case: ill-conditioned runs that no local error
+/// target meets (README, "Stiff modes and events"). None of them is silent:
+/// each logs why its result is sensitive, a recognised cycle (a bouncing
+/// deck, a shaft that swings on its own) or a motor that pulls out. Seed
+/// 591's has no event at all, and only its pull-outs say so.
+const MISSES: [(u64, usize); 14] = [
+    (113, 17), (139, 25), (293, 11), (307, 43), (391, 3), (489, 12), (591, 29),
+    (805, 0), (841, 25), (1101, 44), (1217, 5), (1235, 39), (1371, 59), (1853, 39),
+];
+
+#[test]
+fn every_run_that_misses_ten_tol_logs_why_its_result_is_sensitive() {
+    for (seed, case) in MISSES {
+        let mut rng = Rng(seed | 1);
+        let (p, inputs) = (0..=case).map(|_| random_set(&mut rng)).last().expect("one set");
+        let mut s = Simulation::new(p, 0.0, Some(1e-7), inputs).unwrap();
+        let events = events_to(&mut s, T_END);
+        let telling: Vec<&Event> = events.iter().filter(|e| matches!(e, Event::Cycles { .. } | Event::PullOut { .. })).collect();
+        assert!(!telling.is_empty(), "seed {seed}, case {case}: silent ({events:?})");
+        if seed == 591 {
+            assert!(telling.iter().all(|e| matches!(e, Event::PullOut { .. })), "seed 591: {events:?}");
+        }
+    }
+}
+
 /// Under the damping's memory the cycle's phase drifted: 4.4 / 20 / 18 tol
 /// at 1e-9 / 1e-10 / 1e-11, and 18 at 1e-9 after a change of rounding
 /// alone. From its sixth swing in a row that keeps its size
