@@ -120,7 +120,7 @@
   </TypeDefinitions>
 
   <LogCategories>
-    <Category name="logEvents" description="Discrete events of the run: emergency stop, brake held or slipping, deck lift-off and landing, drive-law branch changes"/>
+    <Category name="logEvents" description="Discrete events of the run: emergency stop, brake held or slipping, deck lift-off and landing, drive-law branch changes; self-sustained cycles recognised; a squirrel-cage motor overloaded (pulls out, overhauled, driven backwards)"/>
     <Category name="logStatusWarning" description="Messages of calls that return fmi2Warning"/>
     <Category name="logStatusDiscard" description="Messages of calls that return fmi2Discard (a communication step computed only up to fmi2LastSuccessfulTime)"/>
     <Category name="logStatusError" description="Messages of calls that return fmi2Error: refused parameters, wrong call sequence, bad arguments"/>

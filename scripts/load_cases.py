@@ -16,6 +16,7 @@ Usage: python scripts/load_cases.py [--bridge FILE] [--fmu PATH] [--out DIR] [--
 import argparse
 import csv
 import os
+import re
 import shutil
 import sys
 import tempfile
@@ -50,7 +51,7 @@ class Variant:
     result: object = None
     calculated: dict = field(default_factory=dict)
     rules: dict = field(default_factory=dict)   # rule.nen and rule.damped this row is compared with
-    pull_outs: list = field(default_factory=list)  # the FMU's logEvents lines of a motor that pulls out
+    overloads: list = field(default_factory=list)  # the FMU's logEvents lines of an overloaded motor
 
     @property
     def load_case_label(self):
@@ -118,6 +119,11 @@ def bridge_variants(given, p):
     return v
 
 
+# The FMU's logEvents lines of a squirrel-cage motor that leaves the stable
+# part of its curve (README, Interpretations 12): at most one of each a run.
+OVERLOAD = re.compile(r"motor (pulls out|overhauled|driven backwards) at t = ")
+
+
 class Refused(Exception):
     """The FMU refused a run; the message is the FMU's own, from its logger."""
 
@@ -125,10 +131,10 @@ class Refused(Exception):
 def simulate(unzipdir, md, variant, stop_time, output_interval):
     """One run through FMPy, exactly as a user would; returns the result,
     the calculated parameters (read back from the FMU itself) and the FMU's
-    logEvents lines of a motor that pulls out (docs/model.md §3)."""
+    logEvents lines of an overloaded motor (docs/model.md §3)."""
     calculated = {}
     errors = []
-    pull_outs = []
+    overloads = []
     vrs = {v.name: v.valueReference for v in md.modelVariables}
 
     def grab_calculated(t, recorder):
@@ -141,8 +147,8 @@ def simulate(unzipdir, md, variant, stop_time, output_interval):
         text = message.decode("utf-8", "replace")
         if status >= 3:  # fmi2Error, fmi2Fatal
             errors.append(text)
-        elif category == b"logEvents" and "motor pulls out" in text:
-            pull_outs.append(text)
+        elif category == b"logEvents" and OVERLOAD.match(text):
+            overloads.append(text)
 
     try:
         # debug_logging switches the FMU's logEvents on (a few lines a run).
@@ -151,7 +157,7 @@ def simulate(unzipdir, md, variant, stop_time, output_interval):
                               debug_logging=True, output=SIGNALS, step_finished=grab_calculated, validate=False)
     except FMICallException as e:
         raise Refused(errors[0] if errors else str(e)) from None
-    return result, calculated, pull_outs
+    return result, calculated, overloads
 
 
 def dynamic_reduction(peak, ref_peak, m2):
@@ -210,7 +216,7 @@ def run(fmu=DEFAULT_FMU, out=DEFAULT_OUT, stop_time=10.0, output_interval=0.005,
         for i, v in enumerate(vs, 1):
             t0 = time.perf_counter()
             try:
-                v.result, v.calculated, v.pull_outs = simulate(unzipdir, md, v, stop_time, output_interval)
+                v.result, v.calculated, v.overloads = simulate(unzipdir, md, v, stop_time, output_interval)
             except Refused as e:
                 where = os.path.basename(bridge) if bridge else "the default data"
                 raise BridgeFileError(f"{where}: the FMU refuses the data ({v.load_case_label}, {v.name}): {e}") from None
@@ -226,9 +232,11 @@ def run(fmu=DEFAULT_FMU, out=DEFAULT_OUT, stop_time=10.0, output_interval=0.005,
     rows = table_rows(vs, p["M2"])
     log("")
     log(format_table(rows))
-    for v in vs:
-        for line in v.pull_outs:
-            log(f"\nnote: load case {v.load_case_label}, {v.name}: {line}")
+    notes = [f"note: load case {v.load_case_label}, {v.name}: {line}" for v in vs for line in v.overloads]
+    if notes:
+        log("")
+        for line in notes:
+            log(line)
     log(f"\n{len(vs)} runs in {elapsed:.2f} s")
     written = write_outputs(out, rows, vs, md, p, given, bridge, stop_time, plots, whole_dir=bool(bridge))
     log("written: " + ", ".join(os.path.relpath(x) for x in written))

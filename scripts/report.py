@@ -136,13 +136,13 @@ def results_tables(rows):
     return "".join(out)
 
 
-def pull_out_warnings(vs):
-    """A paragraph per run whose squirrel-cage motor pulls out (the FMU's own
-    logEvents line): its peak is that of an overloaded drive."""
+def overload_warnings(vs):
+    """A paragraph per line of an overloaded squirrel-cage motor (the FMU's
+    own logEvents line): that run's peak is not that of the designed operation."""
     return "".join(
         f"<p class=warn>Load case {esc(v.load_case_label)}, {esc(v.name)}: {esc(line)}. The drive is overloaded here "
-        "(or a swing took the motor below its breakdown speed): this run's peak is not that of the drive's "
-        "designed operation.</p>" for v in vs for line in v.pull_outs)
+        "(or a swing took the motor out of the stable part of its curve): this run's peak is not that of the "
+        "drive's designed operation.</p>" for v in vs for line in v.overloads)
 
 
 def notes(rows, p):
@@ -200,7 +200,7 @@ def write(path, rows, vs, md, p, given, bridge, figures, stop_time):
 
 <h2>3. Peak spring torques and the design rules</h2>
 {results_tables(rows)}
-{pull_out_warnings(vs)}
+{overload_warnings(vs)}
 {notes(rows, p)}
 
 <h2>4. Figures</h2>

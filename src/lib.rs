@@ -29,4 +29,4 @@ pub mod fmi2;
 pub mod fmi3;
 
 pub use model::params::{BrakeLaw, Direction, DriveLaw, LoadCase, Parameters, ParamError};
-pub use simulation::{CycleKind, Event, Inputs, Outputs, SimError, Simulation};
+pub use simulation::{CycleKind, Event, Inputs, Outputs, Overload, SimError, Simulation};

@@ -84,10 +84,6 @@ pub struct Drive {
     /// multiplies (a division's latency lies on the stages' chain of
     /// dependent operations, and cost 8-14 % of wall time).
     pub per_unit: f64,
-    /// The per-unit speed of the squirrel-cage curve's breakdown point,
-    /// `1 - sb` (its torque is largest at slip sb): below it the torque
-    /// falls as the motor slows.
-    pub breakdown: f64,
     pub cage: SquirrelCage,
     pub ring: SlipRing,
 }
@@ -302,7 +298,6 @@ impl Powertrain {
             m1: p.m1,
             w_sync: p.w_sync(),
             per_unit: p.direction.sign() / p.w_sync(),
-            breakdown: 1.0 - p.motor.sb,
             cage,
             ring,
         };
@@ -360,27 +355,11 @@ impl Powertrain {
         }
     }
 
-    /// How far a driving squirrel-cage motor runs above its breakdown speed
-    /// in `y`, in per-unit speed (negative below it); None for the other
-    /// laws and once the emergency stop has switched the motor off. Below
-    /// breakdown the motor's torque falls as it slows, so a load it cannot
-    /// carry slows it on: falling below is the motor pulling out. (The slip
-    /// ring leaves its natural curve there for its resistor steps, an event
-    /// of its own.)
-    #[inline]
-    pub fn breakdown_margin(&self, y: &State) -> Option<f64> {
-        self.may_pull_out().then(|| self.drive.per_unit_speed(Self::w1(y)) - self.drive.breakdown)
-    }
-
-    /// Whether `breakdown_margin` has a value: a squirrel-cage motor that drives.
+    /// Whether a squirrel-cage motor drives (no emergency stop has switched
+    /// it off): only then can it be overloaded (`simulation::overload`).
     #[inline(always)]
-    pub fn may_pull_out(&self) -> bool {
+    pub fn motor_drives(&self) -> bool {
         self.drive.law == DriveLaw::SquirrelCage && !self.modes.emergency_stop
-    }
-
-    /// The breakdown speed [rad/s] in the drive's direction of motion.
-    pub fn breakdown_speed(&self) -> f64 {
-        self.drive.breakdown * self.drive.w_sync
     }
 
     /// Shaft torque Ms = Mk + Mc.

@@ -4,7 +4,7 @@
 
 use super::cycles::Cycles;
 use super::error_scale::{state_scale, Reached};
-use super::pull_out;
+use super::overload::{Crossings, Logged};
 use super::queue::EventQueue;
 use super::types::CycleKind;
 use super::{Event, Inputs, Outputs, SimError, Simulation};
@@ -130,11 +130,13 @@ pub(super) struct Segment<D> {
     pub(super) pending: Option<Switch>,
     pub(super) candidates: [(f64, f64); MAX_CANDIDATES],
     pub(super) n_candidates: usize,
+    /// Where the motor leaves its curve's stable part in this step (`overload`).
+    pub(super) overloads: Crossings,
 }
 
 impl<D: Default> Default for Segment<D> {
     fn default() -> Self {
-        Segment { dense: D::default(), end: 0.0, pending: None, candidates: [(0.0, 0.0); MAX_CANDIDATES], n_candidates: 0 }
+        Segment { dense: D::default(), end: 0.0, pending: None, candidates: [(0.0, 0.0); MAX_CANDIDATES], n_candidates: 0, overloads: Crossings::NONE }
     }
 }
 
@@ -236,13 +238,18 @@ pub(super) struct Integration<S: Stepper<N>> {
     pub(super) peak_time: f64,
     /// Energy lost in inelastic landings [J].
     pub(super) impact_energy: f64,
-    /// Events located outside `advance` (input changes), reported by the next one.
+    /// Events not yet reported: those located outside `advance` (input
+    /// changes), reported by the next one, and those `advance` finds on its
+    /// way (cycles, motor overloads), reported in order at its mode changes
+    /// and its end.
     pub(super) queued: EventQueue,
     /// What the run has seen of self-sustained cycles (the brake's holds, the
     /// deck's landings, the twist's swings): in them it steps to a tighter
     /// local target
     /// (`Simulation::MEMORY_PERIODS`), so a snapshot carries them.
     pub(super) cycles: Cycles,
+    /// The kinds of motor overload logged so far: each once a run.
+    pub(super) overloads_logged: Logged,
 }
 
 /// The explicit pair is chosen by the tolerance: DOP853 where it needs
@@ -321,6 +328,7 @@ impl<S: Stepper<N>> Integration<S> {
             impact_energy: 0.0,
             queued: EventQueue::default(),
             cycles: Cycles::new(&params, y[DTHETA]),
+            overloads_logged: Logged::default(),
         };
         run.peak = (run.pt.shaft.k * y[THETA]).abs();
         if params.load_case == crate::LoadCase::BrakingAtFullSpeed || inputs.emergency_stop {
@@ -381,6 +389,8 @@ impl<S: Stepper<N>> Integration<S> {
             }
         }
         self.seg_live = false;
+        // The step under way is abandoned: so are its motor's crossings.
+        self.seg.overloads = Crossings::NONE;
         let stats = self.stepper.stats();
         self.stepper = S::restart(self.tol, &ModeRhs::<false>(&self.pt), self.t, self.y, self.h_max, h_hint, stats);
         // The stepper's own first guess is 0.01 |y| / |y'|. Restarted where
@@ -438,9 +448,10 @@ impl<S: Stepper<N>> Integration<S> {
         let mut steps = 0u64;
         let k = self.pt.shaft.k;
         let mut stalled = 0u32;
-        // Whether a pull-out can happen in the current modes (renewed at each
-        // mode change): the watch then costs other drives a flag test a span.
-        let mut pull_out_watched = self.pt.may_pull_out();
+        // Whether the motor's overloads are watched (`overload`): a driving
+        // squirrel-cage motor. The emergency stop that switches it off comes
+        // from the load case or an input, never from inside `advance`.
+        let watch_motor = self.pt.motor_drives();
         while t_end > self.t {
             // The step under way is read in place: it is several hundred
             // bytes, and copying it out cost more than the peak search.
@@ -449,15 +460,15 @@ impl<S: Stepper<N>> Integration<S> {
                 if steps > STEP_BUDGET {
                     return Err(SimError::StepBudget { t: self.t, steps: STEP_BUDGET });
                 }
-                self.take_step()?;
+                self.take_step(watch_motor)?;
                 continue;
             }
             let seg = &self.seg;
             if t_end < seg.end {
                 let mut y = seg.dense.eval(t_end);
                 self.pt.hold_invariants(&mut y);
-                pull_out::watch(pull_out_watched, &self.pt, &seg.dense, (self.t, &self.y), (t_end, &y), on_event);
                 Self::commit(&mut self.peak, &mut self.peak_time, k, self.t, seg, t_end, &y);
+                self.seg.overloads.report(&self.pt, &mut self.overloads_logged, (self.t, t_end), |e| self.queued.push(e));
                 self.t = t_end;
                 self.y = y;
                 break;
@@ -471,7 +482,7 @@ impl<S: Stepper<N>> Integration<S> {
                 }
             }
             self.pt.hold_invariants(&mut y);
-            pull_out::watch(pull_out_watched, &self.pt, &self.seg.dense, (self.t, &self.y), (end, &y), on_event);
+            self.seg.overloads.report(&self.pt, &mut self.overloads_logged, (self.t, end), |e| self.queued.push(e));
             Self::commit(&mut self.peak, &mut self.peak_time, k, self.t, &self.seg, end, &y);
             self.t = end;
             self.y = y;
@@ -487,7 +498,6 @@ impl<S: Stepper<N>> Integration<S> {
                 self.apply(s);
                 self.settle_and_restart(None);
                 self.flush_queue(on_event);
-                pull_out_watched = self.pt.may_pull_out();
             }
         }
         // Cycles recognised by a step that reaches past `t_end` are reported now.
@@ -496,7 +506,7 @@ impl<S: Stepper<N>> Integration<S> {
     }
 
     /// One accepted step of the stepper, cut at the first event inside it.
-    fn take_step(&mut self) -> Result<(), SimError> {
+    fn take_step(&mut self, watch_motor: bool) -> Result<(), SimError> {
         // Written into place over the last step, then searched there: the
         // step's interpolant is several hundred bytes, and copies of it per
         // step (out of the pair, out of the switching wrapper, into the
@@ -520,6 +530,11 @@ impl<S: Stepper<N>> Integration<S> {
         }
         if self.cycles.step_reached(&self.seg.dense, self.seg.end, &reached, self.reached.twist) {
             self.enter_cycles(CycleKind::SelfExcited);
+        }
+        if watch_motor {
+            if let Some(found) = Crossings::of_step(&self.pt, self.overloads_logged, &self.seg.dense, (self.t, &self.y), (self.seg.end, &reached)) {
+                self.seg.overloads = found;
+            }
         }
         Ok(())
     }

@@ -6,7 +6,7 @@
 //! - `engine`: the integration itself, one per Runge-Kutta pair;
 //! - `error_scale`: the error weights, from the data and what the run reached;
 //! - `queue`: events located between two `advance` calls, until reported;
-//! - `pull_out`: a driving squirrel-cage motor that slows below breakdown;
+//! - `overload`: a driving squirrel-cage motor that leaves its curve's stable part;
 //! - `snapshot`: the byte format of a run;
 //! - [`exchange`]: the same model for an importer's own solver (Model Exchange).
 
@@ -15,7 +15,7 @@ mod engine;
 mod error_scale;
 pub mod exchange;
 mod exchange_snapshot;
-mod pull_out;
+mod overload;
 mod queue;
 mod snapshot;
 pub mod types;
@@ -27,7 +27,7 @@ use engine::{with_run, Engine};
 pub use engine::STEP_BUDGET;
 pub use exchange::Exchange;
 pub use snapshot::StateError;
-pub use types::{CycleKind, Event, Inputs, Locals, Outputs, SimError};
+pub use types::{CycleKind, Event, Inputs, Locals, Outputs, Overload, SimError};
 
 /// One run. Plain data: `clone()` is a complete snapshot.
 #[derive(Clone, Debug)]

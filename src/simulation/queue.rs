@@ -1,7 +1,9 @@
-//! The events located outside `advance` (an input change, the start of a
-//! run), kept until the next `advance` reports them. Nothing is dropped:
-//! past its fixed slots the queue grows, which only many input changes
-//! between two steps can need, so the hot path never allocates.
+//! The events not yet reported: those located outside `advance` (an input
+//! change, the start of a run), kept until the next `advance` reports them,
+//! and those `advance` finds on its way (cycles, motor overloads), kept
+//! until its next mode change or its end. Nothing is dropped: past its
+//! fixed slots the queue grows, which only many input changes between two
+//! steps can need, so the hot path never allocates.
 
 use super::Event;
 

@@ -6,9 +6,10 @@
 //! the Model Exchange run's byte form (`exchange_snapshot`).
 
 use super::cycles::CYCLE_FROM_SWINGS;
+use super::overload::{Crossings, Logged};
 use super::engine::{Integration, Segment, MAX_CANDIDATES};
 use super::queue::EventQueue;
-use super::types::CycleKind;
+use super::types::{CycleKind, Overload};
 use super::{Event, Inputs, Simulation};
 use crate::model::drive::SlipRingBranch;
 use crate::model::params::Parameters;
@@ -23,8 +24,11 @@ const TAG: &[u8; 4] = b"MBPT";
 /// 5: how often the brake has held (stick-slip cycles tighten the target).
 /// 6: the deck's landings and the twist's swings (bouncing and a
 ///    self-excited swing tighten it too).
-pub(super) const VERSION: u32 = 6;
+/// 7: the motor overloads logged, and where the step under way crosses.
+pub(super) const VERSION: u32 = 7;
 const HEADER: usize = 4 + 4 + 8;
+/// The queued-event codes 7, 8, 9, in order.
+const OVERLOADS: [Overload; 3] = Overload::ALL;
 
 const SWITCHES: [Switch; 11] = [
     Switch::BrakeStops,
@@ -212,6 +216,7 @@ where
     for v in s.cycles.recorded() {
         w.f(v);
     }
+    w.f(f64::from(s.overloads_logged.bits()));
     w.f(s.t);
     w.v(&s.y);
     write_inputs(&mut w, &s.inputs);
@@ -232,6 +237,9 @@ where
             let (t, v) = if i < seg.n_candidates { (t, v) } else { (0.0, 0.0) };
             w.f(t);
             w.f(v);
+        }
+        for t in seg.overloads.at {
+            w.f(t);
         }
     }
     // Events located but not yet reported (an input change just before the
@@ -314,13 +322,14 @@ fn encode_event(e: &Event) -> (f64, f64, f64) {
         Event::Cycles { t, kind: CycleKind::StickSlip } => (6.0, t, 0.0),
         Event::Cycles { t, kind: CycleKind::SelfExcited } => (6.0, t, 1.0),
         Event::Cycles { t, kind: CycleKind::Bouncing } => (6.0, t, 2.0),
-        // Reported as the run commits it, never queued; encoded all the same.
-        Event::PullOut { t, breakdown_speed } => (7.0, t, breakdown_speed),
+        // Queued when committed and reported by the same `advance`; kept in
+        // the queue only by a run that stopped with an error.
+        Event::MotorOverload { t, how, w1 } => (7.0 + OVERLOADS.iter().position(|&o| o == how).unwrap_or(0) as f64, t, w1),
     }
 }
 
 fn decode_event(r: &mut WordReader) -> Result<Event, StateError> {
-    let kind = r.count(7.0, "queued event")?;
+    let kind = r.count(9.0, "queued event")?;
     let t = r.finite("queued event time")?;
     let value = r.finite("queued event value")?;
     let flag = || if value == 1.0 { Ok(true) } else if value == 0.0 { Ok(false) } else { Err(StateError::Corrupt { what: "queued event" }) };
@@ -330,7 +339,7 @@ fn decode_event(r: &mut WordReader) -> Result<Event, StateError> {
         2 => Event::BrakeSlips { t, forward: flag()? },
         3 => Event::LiftOff { t },
         4 => Event::Landing { t },
-        7 => Event::PullOut { t, breakdown_speed: value },
+        7..=9 => Event::MotorOverload { t, how: OVERLOADS[kind as usize - 7], w1: value },
         6 => Event::Cycles {
             t,
             kind: match value {
@@ -432,6 +441,8 @@ where
         r.count(f64::from(CYCLE_FROM_SWINGS), "lasting swings")? as f64,
         r.finite("twist rate")?,
     ]);
+    let overloads_logged = Logged::from_bits(r.count(f64::from(Logged::ALL), "motor overloads logged")? as u8)
+        .ok_or(StateError::Corrupt { what: "motor overloads logged" })?;
     let t = r.finite("time")?;
     let y = r.v("state")?;
     let inputs = read_inputs(&mut r)?;
@@ -458,10 +469,18 @@ where
         for c in candidates.iter_mut() {
             *c = (r.finite("extremum")?, r.finite("extremum")?);
         }
+        let mut at = [0.0; 3];
+        for a in at.iter_mut() {
+            *a = r.f()?;
+        }
         if !(dense.t1() > dense.t0() && dense.t0() <= t && t <= end && end <= dense.t1()) {
             return Err(StateError::Corrupt { what: "step under way does not cover the time" });
         }
-        Some(Segment { dense, end, pending, candidates, n_candidates })
+        // Each one inside the step, or none (infinite).
+        if !at.iter().all(|&a| a == f64::INFINITY || (dense.t0() <= a && a <= end)) {
+            return Err(StateError::Corrupt { what: "motor overload outside the step under way" });
+        }
+        Some(Segment { dense, end, pending, candidates, n_candidates, overloads: Crossings::of(at) })
     } else {
         if stepper.t() != t {
             return Err(StateError::Corrupt { what: "stepper ahead with no step under way" });
@@ -488,6 +507,7 @@ where
     run.impact_energy = impact_energy;
     run.reached = reached;
     run.cycles = cycles;
+    run.overloads_logged = overloads_logged;
     run.tol = tol;
     run.stepper = stepper;
     run.seg_live = seg.is_some();
@@ -614,7 +634,9 @@ mod tests {
             Event::Cycles { t: 3.5, kind: CycleKind::StickSlip },
             Event::Cycles { t: 4.0, kind: CycleKind::SelfExcited },
             Event::Cycles { t: 4.5, kind: CycleKind::Bouncing },
-            Event::PullOut { t: 5.0, breakdown_speed: 63.15 },
+            Event::MotorOverload { t: 5.0, how: Overload::PullsOut, w1: 63.15 },
+            Event::MotorOverload { t: 5.5, how: Overload::Overhauled, w1: -147.4 },
+            Event::MotorOverload { t: 6.0, how: Overload::DrivenBackwards, w1: 0.0 },
         ];
         let read = |words: [f64; 3]| {
             let bytes: Vec<u8> = words.iter().flat_map(|w| w.to_le_bytes()).collect();
@@ -625,6 +647,6 @@ mod tests {
             assert_eq!(read([kind, t, value]).unwrap(), e);
         }
         assert!(read([6.0, 1.0, 0.5]).is_err(), "half a cycle kind");
-        assert!(read([8.0, 1.0, 0.0]).is_err(), "no event kind 8");
+        assert!(read([10.0, 1.0, 0.0]).is_err(), "no event kind 10");
     }
 }

@@ -95,9 +95,27 @@ pub enum Event {
     /// The run has recognised self-sustained cycles and steps to a tighter
     /// error target from here (`Simulation::MEMORY_PERIODS`).
     Cycles { t: f64, kind: CycleKind },
-    /// A driving squirrel-cage motor falls below its breakdown speed
-    /// (`breakdown_speed`, rad/s): it pulls out. No mode changes there.
-    PullOut { t: f64, breakdown_speed: f64 },
+    /// A driving squirrel-cage motor leaves the stable part of its curve
+    /// through the speed `w1` [rad/s] (`overload`). No mode changes there.
+    MotorOverload { t: f64, how: Overload, w1: f64 },
+}
+
+/// How a driving squirrel-cage motor leaves the stable part of its curve,
+/// the speeds between its breakdown points, slip -sb to sb, where its
+/// torque falls as it speeds up and so steadies the motion.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Overload {
+    /// It slows below its breakdown speed, `(1 - sb) wSync`: it pulls out.
+    PullsOut,
+    /// The load drives it faster than its generator breakdown speed,
+    /// `(1 + sb) wSync`: it is overhauled.
+    Overhauled,
+    /// The load turns it backwards through standstill.
+    DrivenBackwards,
+}
+
+impl Overload {
+    pub const ALL: [Overload; 3] = [Overload::PullsOut, Overload::Overhauled, Overload::DrivenBackwards];
 }
 
 /// The three kinds of self-sustained cycles a run recognises as it goes.
@@ -124,17 +142,17 @@ impl Event {
             | Event::Landing { t }
             | Event::DriveBranch { t, .. }
             | Event::Cycles { t, .. }
-            | Event::PullOut { t, .. } => t,
+            | Event::MotorOverload { t, .. } => t,
         }
     }
 
     /// A change of the model's modes that the run finds by itself (all but
     /// the emergency stop, which an input causes, and the recognition of
-    /// cycles and a motor's pull-out, which change no mode): where an importer that allows it gets
+    /// cycles and a motor's overload, which change no mode): where an importer that allows it gets
     /// the step back early (FMI 3.0).
     pub fn is_located(&self) -> bool {
         match self {
-            Event::EmergencyStop { .. } | Event::Cycles { .. } | Event::PullOut { .. } => false,
+            Event::EmergencyStop { .. } | Event::Cycles { .. } | Event::MotorOverload { .. } => false,
             Event::BrakeHeld { .. } | Event::BrakeSlips { .. } | Event::LiftOff { .. } | Event::Landing { .. } | Event::DriveBranch { .. } => true,
         }
     }
@@ -169,12 +187,24 @@ impl fmt::Display for Event {
             Event::LiftOff { t } => write!(f, "deck lifts off its supports at t = {t} s"),
             Event::Landing { t } => write!(f, "deck lands on its supports at t = {t} s"),
             Event::DriveBranch { t, what } => write!(f, "drive law switches at t = {t} s: {}", what.message()),
-            Event::PullOut { t, breakdown_speed } => write!(
-                f,
-                "motor pulls out at t = {t} s: it slows below its breakdown speed of {breakdown_speed} rad/s \
-                 while it drives; below it the motor's torque falls as it slows, so it recovers only if \
-                 the load falls below that torque"
-            ),
+            Event::MotorOverload { t, how, w1 } => {
+                match how {
+                    Overload::PullsOut => write!(
+                        f,
+                        "motor pulls out at t = {t} s: it slows through its breakdown speed (w1 = {w1} rad/s) while it \
+                         drives, and below it its torque falls as it slows"
+                    )?,
+                    Overload::Overhauled => write!(
+                        f,
+                        "motor overhauled at t = {t} s: the load drives it through its generator breakdown speed \
+                         (w1 = {w1} rad/s), and beyond it its braking torque falls as it speeds up"
+                    )?,
+                    Overload::DrivenBackwards => {
+                        write!(f, "motor driven backwards at t = {t} s: the load turns it back through standstill while it drives")?
+                    }
+                }
+                write!(f, " (logged once a run)")
+            }
             Event::Cycles { t, kind } => {
                 let (what, why) = match kind {
                     CycleKind::StickSlip => ("brake in stick-slip cycles from t = ", "its third hold"),

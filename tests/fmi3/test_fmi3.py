@@ -315,17 +315,18 @@ def test_early_return_at_each_event_at_the_fmi2_logged_time(fmu3, fmu2, case):
     same_samples(samples3, samples2, case)
 
 
-def test_a_pull_out_is_logged_as_in_fmi2_and_returns_no_step_early(fmu3, fmu2):
+def test_a_motor_overload_is_logged_as_in_fmi2_and_returns_no_step_early(fmu3, fmu2):
     """A squirrel-cage motor under a load above its breakdown torque pulls
-    out: the same logEvents line as the FMI 2.0 FMU's, and no early return,
-    since no mode changes there (the run has no other event)."""
+    out and is turned back: the same logEvents lines as the FMI 2.0 FMU's,
+    and no early return, since no mode changes there (the run has no other
+    event)."""
     params = {"loadCase": 2, "drive": 2, "M2": 25.0}
     _, events2 = fmi2_run(fmu2, params, STOP, H, TOL)
     _, returns, messages = fmi3_run(fmu3, params, early_return=True, logging_on=True)
-    pulls2 = [line for _, kind, line in events2 if kind == "pulls out"]
-    pulls3 = [m for _, c, m in messages if c == "logEvents" and "pulls out" in m]
-    assert len(pulls2) == 1 and [kind for _, kind, _ in events2] == ["pulls out"], events2
-    assert pulls3 == pulls2
+    lines2 = [line for _, _, line in events2]
+    lines3 = [m for _, c, m in messages if c == "logEvents"]
+    assert [kind for _, kind, _ in events2] == ["pulls out", "driven backwards"], events2
+    assert lines3 == lines2
     assert returns == []
 
 

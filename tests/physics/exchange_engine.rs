@@ -121,7 +121,7 @@ fn cs_run(p: Parameters, inputs: Inputs, t_end: f64, events: &mut Vec<Event>) ->
 /// engine's own error target), nor is a motor's pull-out (which the engine
 /// watches along its own steps), so Model Exchange has none to compare.
 fn assert_same_events(me: &[Event], cs: &[Event], dt: f64, what: &str) {
-    let cs: Vec<Event> = cs.iter().filter(|e| !matches!(e, Event::Cycles { .. } | Event::PullOut { .. })).copied().collect();
+    let cs: Vec<Event> = cs.iter().filter(|e| !matches!(e, Event::Cycles { .. } | Event::MotorOverload { .. })).copied().collect();
     let kind = |e: &Event| std::mem::discriminant(e);
     assert_eq!(me.len(), cs.len(), "{what}: ME {me:?}\nCS {cs:?}");
     for (a, b) in me.iter().zip(&cs) {

@@ -3,7 +3,7 @@
 
 use movable_bridge_powertrain::model::params::{BrakeLaw, Direction, DriveLaw, LoadCase, Parameters};
 use movable_bridge_powertrain::model::powertrain::{Powertrain, E_BRAKE, E_DAMPER, E_DRIVE, E_LOAD};
-use movable_bridge_powertrain::{Event, Inputs, Outputs, Simulation};
+use movable_bridge_powertrain::{Event, Inputs, Outputs, Overload, Simulation};
 
 #[path = "sets.rs"]
 mod sets;
@@ -411,12 +411,14 @@ fn snapshot_refuses_modes_that_contradict_the_state() {
     // value), order, the 3 magnitudes reached, the 7 words of the cycles
     // (the brake's holds, the deck's landings, the twist's extrema, the last
     // one, the last swing, the swings that kept their size, the twist rate),
-    // t, y[8], 3 inputs,
+    // the motor overloads logged, t, y[8], 3 inputs,
     // peak, peak time, impact energy, then the modes: emergency stop, brake
     // mode, clipping, deck, branch kind, branch index.
     let reached = 24 + 4;
     let holds = reached + 3;
-    let modes = holds + 7 + 1 + 8 + 3 + 3;
+    let logged = holds + 7;
+    let peak = logged + 1 + 1 + 8 + 3;
+    let modes = peak + 3;
     let p = Parameters { drive: DriveLaw::SlipRing, ..Parameters::default() };
     let mut s = sim(p, 1e-6);
     run_to(&mut s, 0.3);
@@ -431,7 +433,10 @@ fn snapshot_refuses_modes_that_contradict_the_state() {
     corrupt(poke(&bytes, modes + 5, 2.0), "saw-tooth 2 at u well below 2 / b0");
     corrupt(poke(&bytes, modes + 5, 1e9), "tooth index beyond the last tooth");
     corrupt(poke(&bytes, modes + 2, 1.0), "clipping without a sliding smoothed brake");
-    corrupt(poke(&bytes, holds + 7 + 1 + 8 + 3, -1.0), "negative peak");
+    corrupt(poke(&bytes, peak, -1.0), "negative peak");
+    corrupt(poke(&bytes, logged, 8.0), "a fourth kind of motor overload logged");
+    corrupt(poke(&bytes, logged, 0.5), "half an overload logged");
+    Simulation::deserialize(&poke(&bytes, logged, 7.0), &p).expect("every kind logged");
     corrupt(poke(&bytes, holds, 1.5), "half a hold");
     corrupt(poke(&bytes, holds, -1.0), "negative holds");
     corrupt(poke(&bytes, holds + 1, -2.0), "negative landings");
@@ -665,71 +670,131 @@ fn squirrel_cage_torque(m: &movable_bridge_powertrain::model::params::MotorData,
     b * s / (s * s + a1 * s + sb * sb)
 }
 
-#[test]
-fn a_motor_that_cannot_carry_its_load_pulls_out_at_its_breakdown_speed() {
-    // At nominal speed with a load above the breakdown torque (25 against
-    // 19.11 N.m) the squirrel-cage motor slows through its breakdown speed,
-    // (1 - sb) wSync = 63.2 rad/s, and on: its torque falls as it slows.
-    let p = Parameters { load_case: LoadCase::AcceleratingAtSpeed, drive: DriveLaw::SquirrelCage, m2: 25.0, ..Parameters::default() };
+/// When the speed of a squirrel-cage drive, in its own direction and per
+/// unit of the synchronous speed, first passes `level` (falling or rising),
+/// and its rate there: classic RK4 (h = 1e-5 s) of docs/model.md §1-2's
+/// equations from the load case's start (load cases 1 preloaded and 2),
+/// linear between steps.
+fn motor_crossing(p: &Parameters, level: f64, falling: bool) -> (f64, f64) {
+    let sign = if p.direction == Direction::Closing { -1.0 } else { 1.0 };
     let w_sync = p.wn / (1.0 - p.motor.sn);
-    let w_bd = (1.0 - p.motor.sb) * w_sync;
-    assert!((w_bd - 63.1546).abs() < 1e-4, "{w_bd}");
-    // The crossing by classic RK4 (h = 1e-5 s) of docs/model.md §1-2's
-    // equations from the steady running state, linear between steps.
     let rhs = |y: [f64; 3]| {
         let [theta, w1, w2] = y;
         let ms = p.k * theta + p.c * (w1 - w2);
-        [w1 - w2, (squirrel_cage_torque(&p.motor, 1.0 - w1 / w_sync) - ms) / p.j1, (ms - p.m2) / p.j2]
+        let md = sign * squirrel_cage_torque(&p.motor, 1.0 - sign * w1 / w_sync);
+        [w1 - w2, (md - ms) / p.j1, (ms - p.m2) / p.j2]
     };
     let add = |y: [f64; 3], d: [f64; 3], h: f64| [y[0] + h * d[0], y[1] + h * d[1], y[2] + h * d[2]];
-    let (h, mut t, mut y) = (1e-5, 0.0, [p.m2 / p.k, p.wn, p.wn]);
-    let (t_ref, slope) = loop {
+    let start = if p.load_case == LoadCase::AcceleratingAtSpeed { [sign * p.wn, sign * p.wn] } else { [sign * p.w0, 0.0] };
+    let (h, mut t, mut y) = (1e-5, 0.0, [p.m2 / p.k, start[0], start[1]]);
+    let past = |w1: f64| if falling { sign * w1 / w_sync < level } else { sign * w1 / w_sync > level };
+    assert!(!past(y[1]), "starts past the level");
+    loop {
         let k1 = rhs(y);
         let k2 = rhs(add(y, k1, h / 2.0));
         let k3 = rhs(add(y, k2, h / 2.0));
         let k4 = rhs(add(y, k3, h));
         let next = [0, 1, 2].map(|i| y[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]));
-        if next[1] < w_bd {
-            break (t + h * (y[1] - w_bd) / (y[1] - next[1]), k1[1]);
+        if past(next[1]) {
+            let w_level = sign * level * w_sync;
+            return (t + h * (y[1] - w_level) / (y[1] - next[1]), k1[1]);
         }
         (t, y) = (t + h, next);
-        assert!(t < 10.0, "the reference never pulls out");
-    };
-    assert!(t_ref > 0.5 && t_ref < 2.0 && slope < 0.0, "t_ref {t_ref}, dw1/dt {slope}");
-    for tol in [1e-5, 1e-7, 1e-9] {
-        // One long step, and 1 ms communication steps: the same one report.
-        for comm in [5.0_f64, 1e-3] {
-            let mut s = sim(p, tol);
-            let mut pull_outs = Vec::new();
-            for i in 1..=(5.0 / comm).round() as usize {
-                pull_outs.extend(run_to(&mut s, comm * i as f64).into_iter().filter(|e| matches!(e, Event::PullOut { .. })).map(|e| (e, s.time())));
+        assert!(t < 10.0, "the reference never passes {level}");
+    }
+}
+
+/// The overloads a run logs to `t_end` in communication steps of `comm`,
+/// each with the time of the `advance` that reported it.
+fn overloads(p: Parameters, tol: f64, t_end: f64, comm: f64) -> Vec<(f64, Overload, f64, f64)> {
+    let mut s = sim(p, tol);
+    let mut out = Vec::new();
+    for i in 1..=(t_end / comm).round() as usize {
+        for e in run_to(&mut s, comm * i as f64) {
+            if let Event::MotorOverload { t, how, w1 } = e {
+                out.push((t, how, w1, s.time()));
             }
-            let [(Event::PullOut { t, breakdown_speed }, reported_by)] = pull_outs[..] else {
-                panic!("tol {tol:e}, comm {comm}: {pull_outs:?}")
-            };
-            assert!((breakdown_speed - w_bd).abs() < 1e-12 * w_bd, "{breakdown_speed}");
-            // In time, the speed error the tolerance allows (of the largest
-            // speed, wn) over the rate at which the speed passes the point.
-            let allowed = 10.0 * tol * p.wn / slope.abs();
-            assert!((t - t_ref).abs() < allowed, "tol {tol:e}, comm {comm}: at {t}, reference {t_ref}, allowed {allowed:e}");
-            // Reported by the advance whose span holds it.
-            assert!(t <= reported_by && t > reported_by - comm, "tol {tol:e}, comm {comm}: at {t}, reported at {reported_by}");
+        }
+    }
+    out
+}
+
+#[test]
+fn a_squirrel_cage_motor_leaving_its_curves_stable_part_is_logged_where_it_does() {
+    let d = Parameters { load_case: LoadCase::AcceleratingAtSpeed, drive: DriveLaw::SquirrelCage, ..Parameters::default() };
+    let w_sync = d.wn / (1.0 - d.motor.sn);
+    let (sb, wn) = (d.motor.sb, d.wn);
+    // (data, what it must log in 5 s with the per-unit speed each passes):
+    // at speed under 25 N.m, above the breakdown torque of 19.11, opening
+    // and mirrored, the motor pulls out and is then turned back; closing,
+    // the deck's weight of 15 N.m runs it past its generator breakdown;
+    // opening from rest under 15 N.m, above its starting torque of 11.76,
+    // it never starts and turns back at once.
+    let cases = [
+        (Parameters { m2: 25.0, ..d }, vec![(Overload::PullsOut, 1.0 - sb, true), (Overload::DrivenBackwards, 0.0, true)]),
+        (Parameters { m2: -25.0, direction: Direction::Closing, ..d }, vec![(Overload::PullsOut, 1.0 - sb, true), (Overload::DrivenBackwards, 0.0, true)]),
+        (Parameters { m2: 15.0, direction: Direction::Closing, ..d }, vec![(Overload::Overhauled, 1.0 + sb, false)]),
+        (Parameters { m2: 15.0, load_case: LoadCase::OpeningFromClosed, ..d }, vec![(Overload::DrivenBackwards, 0.0, true)]),
+    ];
+    for (p, expected) in cases {
+        let sign = if p.direction == Direction::Closing { -1.0 } else { 1.0 };
+        let truth: Vec<(f64, f64)> = expected.iter().map(|&(_, level, falling)| motor_crossing(&p, level, falling)).collect();
+        for tol in [1e-5, 1e-7, 1e-9] {
+            // One long step, and 1 ms communication steps: the same reports.
+            for comm in [5.0_f64, 1e-3] {
+                let what = format!("{:?} {:?}, M2 = {}, tol {tol:e}, comm {comm}", p.load_case, p.direction, p.m2);
+                let got = overloads(p, tol, 5.0, comm);
+                assert_eq!(got.iter().map(|g| g.1).collect::<Vec<_>>(), expected.iter().map(|e| e.0).collect::<Vec<_>>(), "{what}: {got:?}");
+                for (&(t, how, w1, reported_by), (&(_, level, _), &(t_ref, slope))) in got.iter().zip(expected.iter().zip(&truth)) {
+                    assert!((w1 - sign * level * w_sync).abs() <= 1e-12 * w_sync, "{what}: {how:?} at w1 = {w1}");
+                    // In time, the speed error the tolerance allows (of the
+                    // largest speed, at least wn) over the rate there; from
+                    // rest the reference's crossing is at t = 0 exactly.
+                    let allowed = 10.0 * tol * wn / slope.abs();
+                    assert!((t - t_ref).abs() <= allowed, "{what}: {how:?} at {t}, reference {t_ref}, allowed {allowed:e}");
+                    // Reported by the advance whose span holds it.
+                    assert!(t <= reported_by && t >= reported_by - comm, "{what}: {how:?} at {t}, reported at {reported_by}");
+                }
+            }
         }
     }
 }
 
 #[test]
-fn no_default_squirrel_cage_run_pulls_out_and_a_braking_one_is_off() {
+fn the_overloads_logged_do_not_depend_on_the_communication_grid() {
+    // An opening started at 70 rad/s under 16.6 N.m: the motor pulls out,
+    // recovers, runs near its breakdown speed (63.15 rad/s) and settles at
+    // 78 rad/s. Logged per step and once a run, the same at every grid.
+    let p = Parameters { drive: DriveLaw::SquirrelCage, m2: 16.6, w0: 70.0, ..Parameters::default() };
+    for tol in [1e-5, 1e-8] {
+        let one = overloads(p, tol, 10.0, 10.0);
+        assert_eq!(one.len(), 1, "tol {tol:e}: {one:?}");
+        assert_eq!(one[0].1, Overload::PullsOut);
+        for comm in [0.1, 0.01, 1e-3] {
+            let got = overloads(p, tol, 10.0, comm);
+            let key = |v: &[(f64, Overload, f64, f64)]| v.iter().map(|g| (g.0.to_bits(), g.1, g.2.to_bits())).collect::<Vec<_>>();
+            assert_eq!(key(&got), key(&one), "tol {tol:e}, comm {comm}");
+        }
+    }
+}
+
+#[test]
+fn only_the_default_squirrel_cage_run_onto_the_supports_is_overloaded() {
     // Opening from rest the motor passes breakdown upward, at speed it runs
     // above it, and braking, past it downward with the motor off: none of
-    // these is a pull-out.
+    // these is an overload. Closing onto the supports is: the motor pushes
+    // the deck down onto them, stalls as the shaft winds up, and the shaft
+    // turns it back through standstill (at 0.83 s).
     for load_case in [LoadCase::OpeningFromClosed, LoadCase::AcceleratingAtSpeed, LoadCase::BrakingAtFullSpeed] {
         for direction in [Direction::Opening, Direction::Closing] {
             for preloaded in [true, false] {
                 let p = Parameters { load_case, direction, preloaded, drive: DriveLaw::SquirrelCage, ..Parameters::default() };
                 let mut s = sim(p, 1e-6);
                 let events = run_to(&mut s, 10.0);
-                assert!(!events.iter().any(|e| matches!(e, Event::PullOut { .. })), "{load_case:?} {direction:?} preloaded {preloaded}: {events:?}");
+                let logged: Vec<Overload> = events.iter().filter_map(|e| if let Event::MotorOverload { how, .. } = e { Some(*how) } else { None }).collect();
+                let onto_supports = load_case == LoadCase::OpeningFromClosed && direction == Direction::Closing && !preloaded;
+                let expected = if onto_supports { vec![Overload::DrivenBackwards] } else { vec![] };
+                assert_eq!(logged, expected, "{load_case:?} {direction:?} preloaded {preloaded}: {events:?}");
             }
         }
     }

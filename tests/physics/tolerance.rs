@@ -91,7 +91,7 @@
 //! has that set).
 
 use movable_bridge_powertrain::model::params::{BrakeLaw, Direction, DriveLaw, LoadCase, Parameters};
-use movable_bridge_powertrain::{CycleKind, Event, Inputs, Simulation};
+use movable_bridge_powertrain::{CycleKind, Event, Inputs, Overload, Simulation};
 
 #[path = "sets.rs"]
 mod sets;
@@ -449,8 +449,9 @@ fn self_excited_set() -> (Parameters, Inputs) {
 /// miss 10 tol, by seed and case: ill-conditioned runs that no local error
 /// target meets (README, "Stiff modes and events"). None of them is silent:
 /// each logs why its result is sensitive, a recognised cycle (a bouncing
-/// deck, a shaft that swings on its own) or a motor that pulls out. Seed
-/// 591's has no event at all, and only its pull-outs say so.
+/// deck, a shaft that swings on its own) or a motor overload (one that
+/// pulls out or is turned back). Seed 591's has no event at all, and only
+/// its motor's overloads say so.
 const MISSES: [(u64, usize); 14] = [
     (113, 17), (139, 25), (293, 11), (307, 43), (391, 3), (489, 12), (591, 29),
     (805, 0), (841, 25), (1101, 44), (1217, 5), (1235, 39), (1371, 59), (1853, 39),
@@ -463,10 +464,11 @@ fn every_run_that_misses_ten_tol_logs_why_its_result_is_sensitive() {
         let (p, inputs) = (0..=case).map(|_| random_set(&mut rng)).last().expect("one set");
         let mut s = Simulation::new(p, 0.0, Some(1e-7), inputs).unwrap();
         let events = events_to(&mut s, T_END);
-        let telling: Vec<&Event> = events.iter().filter(|e| matches!(e, Event::Cycles { .. } | Event::PullOut { .. })).collect();
+        let telling: Vec<&Event> = events.iter().filter(|e| matches!(e, Event::Cycles { .. } | Event::MotorOverload { .. })).collect();
         assert!(!telling.is_empty(), "seed {seed}, case {case}: silent ({events:?})");
         if seed == 591 {
-            assert!(telling.iter().all(|e| matches!(e, Event::PullOut { .. })), "seed 591: {events:?}");
+            assert!(telling.iter().all(|e| matches!(e, Event::MotorOverload { .. })), "seed 591: {events:?}");
+            assert!(matches!(telling[0], Event::MotorOverload { how: Overload::PullsOut, .. }), "seed 591: {events:?}");
         }
     }
 }
@@ -503,12 +505,13 @@ fn a_self_excited_cycle_tightens_the_target_and_a_snapshot_keeps_the_count() {
     // The second swing that keeps its size ends at 0.48 s (this drive line
     // forgets within 0.86 periods, so two tell the cycle): at 0.45 s one
     // is counted, the cycle not yet recognised.
-    // The motor swings through its breakdown speed, and each fall below it
-    // is logged as a pull-out (no mode change): set apart here.
-    let split = |events: Vec<Event>| -> (Vec<Event>, Vec<Event>) { events.into_iter().partition(|e| matches!(e, Event::PullOut { .. })) };
+    // The motor swings through its breakdown speed: its overloads (no mode
+    // change, each kind logged once a run) are set apart here.
+    let split = |events: Vec<Event>| -> (Vec<Event>, Vec<Event>) { events.into_iter().partition(|e| matches!(e, Event::MotorOverload { .. })) };
     let (pull_outs, others) = split(events_to(&mut a, 0.45));
     assert_eq!(others, []);
     assert!(!pull_outs.is_empty(), "test premise: the motor swings below its breakdown speed");
+    assert!(pull_outs.len() <= 3, "once a run for each kind: {pull_outs:?}");
     assert_eq!(a.local_target(), loose);
     let mut bytes = Vec::new();
     a.serialize(&mut bytes);
@@ -525,7 +528,12 @@ fn a_self_excited_cycle_tightens_the_target_and_a_snapshot_keeps_the_count() {
         pull_outs.push(pulls);
     }
     assert_eq!((a.outputs(), a.stats()), (b.outputs(), b.stats()));
-    assert_eq!(pull_outs[0], pull_outs[1], "the restored run reports the same pull-outs");
+    assert_eq!(pull_outs[0], pull_outs[1], "the restored run reports the same overloads");
+    // In one long step the cycle, found by a step, and the overloads, found
+    // by steps and reported as their spans are committed, come in time order.
+    let mut c = Simulation::new(p, 0.0, Some(1e-7), inputs).unwrap();
+    let times: Vec<f64> = events_to(&mut c, 2.0).iter().map(Event::time).collect();
+    assert!(times.len() >= 2 && times.windows(2).all(|w| w[0] <= w[1]), "{times:?}");
     for load_case in [LoadCase::OpeningFromClosed, LoadCase::AcceleratingAtSpeed, LoadCase::BrakingAtFullSpeed] {
         for drive in [DriveLaw::Constant, DriveLaw::SquirrelCage, DriveLaw::SlipRing, DriveLaw::External] {
             for law in [BrakeLaw::Constant, BrakeLaw::Smoothed] {

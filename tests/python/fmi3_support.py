@@ -246,7 +246,8 @@ EVENT_LINE = re.compile(r"at t = (\S+) s")
 def event_kind(message):
     """The kind of a logEvents line of the FMI 2.0 FMU."""
     for kind in ("emergency stop", "brake held", "brake slips", "lifts off", "lands", "drive law switches",
-                 "stick-slip cycles", "swings on its own", "bounces on its supports", "pulls out"):
+                 "stick-slip cycles", "swings on its own", "bounces on its supports", "pulls out", "overhauled",
+                 "driven backwards"):
         if kind in message:
             return kind
     raise AssertionError(f"unknown logEvents line: {message}")

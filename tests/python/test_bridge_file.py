@@ -182,22 +182,25 @@ def test_paper_report_explains_why_each_rule_column_is_one_value(fmu_path, tmp_p
     assert "pulls out" not in page, "no motor of the paper's variants pulls out"
 
 
-def test_a_motor_that_pulls_out_is_flagged_on_the_console_and_in_the_report(tmp_path):
+def test_an_overloaded_motor_is_flagged_on_the_console_and_in_the_report(tmp_path):
     # A motor started at 90 rad/s, above its breakdown speed of 63.15, under
-    # 25 N.m, above its breakdown torque of 19.11: it slows through it.
-    proc, out = job(tmp_path, 'drive = "squirrelCage"\nM2 = 25.0\nw0 = 90.0\n', stop=1.0)
+    # 25 N.m, above its breakdown torque of 19.11: it slows through it, and
+    # later the load turns it back through standstill.
+    proc, out = job(tmp_path, 'drive = "squirrelCage"\nM2 = 25.0\nw0 = 90.0\n', stop=10.0)
     assert proc.returncode == 0, proc.stderr
     notes = [line for line in proc.stdout.splitlines() if line.startswith("note: ")]
-    assert len(notes) == 1, proc.stdout
-    assert notes[0].startswith("note: load case 1 opening from closed, squirrel-cage motor: motor pulls out at t = "), notes
-    t = float(re.search(r"at t = (\S+) s", notes[0]).group(1))
-    assert 0.0 < t < 1.0, notes
+    own = "note: load case 1 opening from closed, squirrel-cage motor: motor "
+    assert [n[len(own):].split(" at t = ")[0] for n in notes] == ["pulls out", "driven backwards"], proc.stdout
+    assert all(n.startswith(own) for n in notes), notes
+    times = [float(re.search(r"at t = (\S+) s", n).group(1)) for n in notes]
+    assert 0.0 < times[0] < times[1] < 10.0, notes
     page = open(out / "mybridge" / "report.html", encoding="utf-8").read()
     warnings = re.findall(r"<p class=warn>(.*?)</p>", page)
-    assert len(warnings) == 1 and html.escape(notes[0][len("note: load case "):]) in warnings[0], warnings
-    assert "The drive is overloaded here" in warnings[0]
+    assert len(warnings) == 2, warnings
+    for n, w in zip(notes, warnings):
+        assert html.escape(n[len("note: load case "):]) in w and "The drive is overloaded here" in w, (n, w)
     with open(os.path.join(ROOT, "README.md"), encoding="utf-8") as f:
-        assert notes[0] in f.read(), "README.md quotes this run's note as printed"
+        assert "\n".join(notes) in f.read(), "README.md quotes this run's notes as printed"
 
 
 def bad(tmp_path, text):

@@ -320,32 +320,28 @@ def test_a_self_excited_swing_is_logged_once_where_it_is_recognised(fmu):
     s.close()
 
 
-def test_a_motor_that_cannot_carry_its_load_logs_its_pull_out(fmu):
+def test_a_motor_that_cannot_carry_its_load_logs_its_pull_out_and_its_turn_back(fmu):
     """At nominal speed under 25 N.m, above the breakdown torque of 19.11,
-    the squirrel-cage motor slows through its breakdown speed: one
-    logEvents line, in the step that holds it, at the time an independent
-    integration of docs/model.md's equations (scipy's DOP853) finds."""
+    the squirrel-cage motor slows through its breakdown speed and later
+    through standstill: one logEvents line each, in the step that holds
+    it, at the time an independent integration of docs/model.md's
+    equations (scipy's DOP853) finds."""
     from scipy.integrate import solve_ivp
     s = Slave(fmu, logging_on=True)
     s.fmu.setInteger([s.vr["loadCase"], s.vr["drive"]], [2, 2])
     s.set_real(M2=25.0)
     s.initialize()
     h, seen = 0.05, []
-    for i in range(60):
+    for i in range(100):
         before = len(s.messages)
         s.doStep(h * i, h)
         seen += [(h * i, m) for st, c, m in s.messages[before:] if c == "logEvents"]
     s.close()
-    assert len(seen) == 1 and "motor pulls out at t = " in seen[0][1], seen
-    step_start, line = seen[0]
-    t = float(re.search(r"at t = (\S+) s", line).group(1))
-    assert step_start < t <= step_start + h, seen
+    assert [m.split(" at t = ")[0] for _, m in seen] == ["motor pulls out", "motor driven backwards"], seen
 
     p = {"J1": 0.175, "J2": 0.117, "k": 2.5, "c": 0.054, "M2": 25.0, "wn": 102.1,
          "Mst": 11.76, "Mbd": 19.11, "sb": 0.40, "sn": 0.03}
     w_sync = p["wn"] / (1 - p["sn"])
-    w_bd = (1 - p["sb"]) * w_sync
-    assert abs(float(re.search(r"breakdown speed of (\S+) rad/s", line).group(1)) - w_bd) < 1e-9 * w_bd, line
     a1 = (p["Mst"] * (1 + p["sb"] ** 2) - 2 * p["Mbd"] * p["sb"]) / (p["Mbd"] - p["Mst"])
     b = p["Mst"] * (1 + a1 + p["sb"] ** 2)
 
@@ -356,15 +352,21 @@ def test_a_motor_that_cannot_carry_its_load_logs_its_pull_out(fmu):
         md = b * slip / (slip ** 2 + a1 * slip + p["sb"] ** 2)
         return [w1 - w2, (md - ms) / p["J1"], (ms - p["M2"]) / p["J2"]]
 
-    def below_breakdown(_, y):
-        return y[1] - w_bd
-    below_breakdown.terminal, below_breakdown.direction = True, -1
-    ref = solve_ivp(rhs, (0, 3), [p["M2"] / p["k"], p["wn"], p["wn"]], method="DOP853", rtol=1e-12,
-                    atol=1e-12, events=below_breakdown)
-    t_ref, = ref.t_events[0]
-    slope = rhs(t_ref, ref.y_events[0][0])[1]
-    # The speed error the default tolerance (1e-6) allows, in time.
-    assert abs(t - t_ref) < 10 * 1e-6 * p["wn"] / abs(slope), (t, t_ref)
+    for (step_start, line), level in zip(seen, [(1 - p["sb"]) * w_sync, 0.0]):
+        t = float(re.search(r"at t = (\S+) s", line).group(1))
+        assert step_start < t <= step_start + h, seen
+        if level:
+            assert abs(float(re.search(r"\(w1 = (\S+) rad/s\)", line).group(1)) - level) < 1e-9 * level, line
+
+        def crossing(_, y):
+            return y[1] - level
+        crossing.terminal, crossing.direction = True, -1
+        ref = solve_ivp(rhs, (0, 5), [p["M2"] / p["k"], p["wn"], p["wn"]], method="DOP853", rtol=1e-12,
+                        atol=1e-12, events=crossing)
+        t_ref, = ref.t_events[0]
+        slope = rhs(t_ref, ref.y_events[0][0])[1]
+        # The speed error the default tolerance (1e-6) allows, in time.
+        assert abs(t - t_ref) < 10 * 1e-6 * p["wn"] / abs(slope), (line, t_ref)
 
 
 def test_instantiate_refuses_unknown_type_wrong_guid_and_missing_name(fmu):
