@@ -441,6 +441,16 @@ impl<S: Stepper<N>> Integration<S> {
     }
 
     pub(super) fn advance(&mut self, t_end: f64, on_event: &mut dyn FnMut(&Event)) -> Result<(), SimError> {
+        let result = self.advance_to(t_end, on_event);
+        // A run that stops with an error reports what it found up to there
+        // (cycles, the motor overloads of the spans it committed) with it.
+        if result.is_err() {
+            self.flush_queue(on_event);
+        }
+        result
+    }
+
+    fn advance_to(&mut self, t_end: f64, on_event: &mut dyn FnMut(&Event)) -> Result<(), SimError> {
         self.flush_queue(on_event);
         if !t_end.is_finite() {
             return Err(SimError::NonFinite { t: self.t });

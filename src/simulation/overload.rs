@@ -36,7 +36,9 @@ fn level(pt: &Powertrain, how: Overload) -> (f64, bool) {
     }
 }
 
-fn index(how: Overload) -> usize {
+/// Each kind's place: its bit in `Logged`, its slot in `Crossings`, and
+/// (plus 7) its code in a snapshot's queued events.
+pub(super) fn index(how: Overload) -> usize {
     match how {
         Overload::PullsOut => 0,
         Overload::Overhauled => 1,
@@ -85,6 +87,17 @@ impl Crossings {
     /// From a snapshot's words (checked by the reader).
     pub(super) fn of(at: [f64; 3]) -> Self {
         Crossings { at, first: at.into_iter().fold(f64::INFINITY, f64::min) }
+    }
+
+    /// Whether a snapshot's crossings are ones a run could hold at `t`
+    /// inside a step that ends at `end`: none unless the motor drives
+    /// (`drives`), none of a kind already logged, and each one still to come
+    /// (the span up to `t` has reported those before it).
+    pub(super) fn could_be(at: [f64; 3], logged: Logged, drives: bool, t: f64, end: f64) -> bool {
+        Overload::ALL.into_iter().all(|how| {
+            let a = at[index(how)];
+            a == f64::INFINITY || (drives && !logged.has(how) && t < a && a <= end)
+        })
     }
 
     /// The crossings of a step from `(t0, y0)` to `(end, y1)` along `dense`
@@ -176,5 +189,26 @@ impl Crossings {
             queue(Event::MotorOverload { t, how, w1 });
         }
         *self = Crossings::of(self.at);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_snapshot_holds_only_crossings_still_to_come_of_a_driving_motor() {
+        const NONE: f64 = f64::INFINITY;
+        let (t, end) = (1.0, 1.5);
+        let pulls_out = Logged(1 << index(Overload::PullsOut));
+        assert!(Crossings::could_be([NONE; 3], Logged::default(), false, t, end), "none: always");
+        assert!(Crossings::could_be([1.2, NONE, 1.4], Logged::default(), true, t, end));
+        assert!(!Crossings::could_be([1.2, NONE, NONE], Logged::default(), false, t, end), "motor off");
+        assert!(!Crossings::could_be([1.2, NONE, NONE], pulls_out, true, t, end), "a kind already logged");
+        assert!(Crossings::could_be([NONE, NONE, 1.2], pulls_out, true, t, end), "another kind");
+        assert!(!Crossings::could_be([1.0, NONE, NONE], Logged::default(), true, t, end), "reported by the span up to t");
+        assert!(!Crossings::could_be([1.6, NONE, NONE], Logged::default(), true, t, end), "past the step");
+        assert!(!Crossings::could_be([f64::NAN, NONE, NONE], Logged::default(), true, t, end), "NaN");
+        assert_eq!(Overload::ALL.map(index), [0, 1, 2], "one order for bits, slots and snapshot codes");
     }
 }

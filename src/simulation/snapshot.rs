@@ -6,7 +6,7 @@
 //! the Model Exchange run's byte form (`exchange_snapshot`).
 
 use super::cycles::CYCLE_FROM_SWINGS;
-use super::overload::{Crossings, Logged};
+use super::overload::{self, Crossings, Logged};
 use super::engine::{Integration, Segment, MAX_CANDIDATES};
 use super::queue::EventQueue;
 use super::types::{CycleKind, Overload};
@@ -324,7 +324,7 @@ fn encode_event(e: &Event) -> (f64, f64, f64) {
         Event::Cycles { t, kind: CycleKind::Bouncing } => (6.0, t, 2.0),
         // Queued when committed and reported by the same `advance`; kept in
         // the queue only by a run that stopped with an error.
-        Event::MotorOverload { t, how, w1 } => (7.0 + OVERLOADS.iter().position(|&o| o == how).unwrap_or(0) as f64, t, w1),
+        Event::MotorOverload { t, how, w1 } => (7.0 + overload::index(how) as f64, t, w1),
     }
 }
 
@@ -476,9 +476,9 @@ where
         if !(dense.t1() > dense.t0() && dense.t0() <= t && t <= end && end <= dense.t1()) {
             return Err(StateError::Corrupt { what: "step under way does not cover the time" });
         }
-        // Each one inside the step, or none (infinite).
-        if !at.iter().all(|&a| a == f64::INFINITY || (dense.t0() <= a && a <= end)) {
-            return Err(StateError::Corrupt { what: "motor overload outside the step under way" });
+        let drives = run.pt.drive.law == crate::DriveLaw::SquirrelCage && !modes.emergency_stop;
+        if !Crossings::could_be(at, overloads_logged, drives, t, end) {
+            return Err(StateError::Corrupt { what: "motor overload the step under way cannot hold" });
         }
         Some(Segment { dense, end, pending, candidates, n_candidates, overloads: Crossings::of(at) })
     } else {

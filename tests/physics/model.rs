@@ -761,6 +761,43 @@ fn a_squirrel_cage_motor_leaving_its_curves_stable_part_is_logged_where_it_does(
 }
 
 #[test]
+fn a_snapshot_or_a_restart_inside_the_step_of_an_overload_keeps_the_log_right() {
+    // Load case 2 under 25 N.m: the motor pulls out (1.10 s) and is turned
+    // back later. Stopped at the last millisecond before the pull-out,
+    // inside the step that holds it (steps here are tens of ms): the step
+    // under way carries the crossing still to come.
+    let p = Parameters { load_case: LoadCase::AcceleratingAtSpeed, drive: DriveLaw::SquirrelCage, m2: 25.0, ..Parameters::default() };
+    let key = |v: &[Event]| v.iter().filter_map(|e| if let Event::MotorOverload { t, how, .. } = e { Some((t.to_bits(), *how)) } else { None }).collect::<Vec<_>>();
+    let mut whole = sim(p, 1e-6);
+    let reference = key(&run_to(&mut whole, 5.0));
+    assert_eq!(reference.iter().map(|r| r.1).collect::<Vec<_>>(), [Overload::PullsOut, Overload::DrivenBackwards]);
+    let t_pull = f64::from_bits(reference[0].0);
+    let t_stop = (t_pull / 1e-3).floor() * 1e-3;
+    let mut a = sim(p, 1e-6);
+    let mut before = run_to(&mut a, t_stop);
+    assert_eq!(key(&before), [], "nothing before the pull-out");
+    let mut bytes = Vec::new();
+    a.serialize(&mut bytes);
+    let mut b = Simulation::deserialize(&bytes, &p).expect("own state");
+    for (what, s) in [("continued", &mut a), ("restored", &mut b)] {
+        let mut events = before.clone();
+        events.extend(run_to(s, 5.0));
+        assert_eq!(key(&events), reference, "{what}");
+    }
+    // The same stop, then an emergency stop: the run restarts there, the
+    // step that held the pull-out is abandoned, and the motor, switched
+    // off before it, slows through its breakdown speed under the brake
+    // without being reported.
+    let mut c = sim(p, 1e-6);
+    before = run_to(&mut c, t_stop);
+    c.set_inputs(Inputs { emergency_stop: true, ..Inputs::default() });
+    before.extend(run_to(&mut c, 5.0));
+    assert_eq!(key(&before), [], "{before:?}");
+    assert!(matches!(before[..], [Event::EmergencyStop { t }, ..] if t == t_stop), "{before:?}");
+    assert!(c.outputs().w1 < 0.6 * p.wn / (1.0 - p.motor.sn), "test premise: it slows through it (w1 = {})", c.outputs().w1);
+}
+
+#[test]
 fn the_overloads_logged_do_not_depend_on_the_communication_grid() {
     // An opening started at 70 rad/s under 16.6 N.m: the motor pulls out,
     // recovers, runs near its breakdown speed (63.15 rad/s) and settles at
