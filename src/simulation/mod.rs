@@ -5,8 +5,8 @@
 //! - [`types`]: what a run takes and reports (inputs, outputs, events, errors);
 //! - `engine`: the integration itself, one per Runge-Kutta pair;
 //! - `error_scale`: the error weights, from the data and what the run reached;
-//! - `queue`: events located between two `advance` calls, until reported;
 //! - `overload`: a driving squirrel-cage motor that leaves its curve's stable part;
+//! - `queue`: events not yet reported;
 //! - `snapshot`: the byte format of a run;
 //! - [`exchange`]: the same model for an importer's own solver (Model Exchange).
 

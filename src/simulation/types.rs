@@ -148,8 +148,8 @@ impl Event {
 
     /// A change of the model's modes that the run finds by itself (all but
     /// the emergency stop, which an input causes, and the recognition of
-    /// cycles and a motor's overload, which change no mode): where an importer that allows it gets
-    /// the step back early (FMI 3.0).
+    /// cycles and a motor's overload, which change no mode): where an
+    /// importer that allows it gets the step back early (FMI 3.0).
     pub fn is_located(&self) -> bool {
         match self {
             Event::EmergencyStop { .. } | Event::Cycles { .. } | Event::MotorOverload { .. } => false,
