@@ -508,27 +508,27 @@ fn a_self_excited_cycle_tightens_the_target_and_a_snapshot_keeps_the_count() {
     // The motor swings through its breakdown speed: its overloads (no mode
     // change, each kind logged once a run) are set apart here.
     let split = |events: Vec<Event>| -> (Vec<Event>, Vec<Event>) { events.into_iter().partition(|e| matches!(e, Event::MotorOverload { .. })) };
-    let (pull_outs, others) = split(events_to(&mut a, 0.45));
+    let (overloads, others) = split(events_to(&mut a, 0.45));
     assert_eq!(others, []);
-    assert!(!pull_outs.is_empty(), "test premise: the motor swings below its breakdown speed");
-    assert!(pull_outs.len() <= 3, "once a run for each kind: {pull_outs:?}");
+    assert!(!overloads.is_empty(), "test premise: the motor swings below its breakdown speed");
+    assert!(overloads.len() <= 3, "once a run for each kind: {overloads:?}");
     assert_eq!(a.local_target(), loose);
     let mut bytes = Vec::new();
     a.serialize(&mut bytes);
     let mut b = Simulation::deserialize(&bytes, &p).expect("own state");
-    let mut pull_outs = Vec::new();
+    let mut overloads = Vec::new();
     for s in [&mut a, &mut b] {
         // Recognised at the second swing that keeps its size, once, and logged.
-        let (mut pulls, events) = split(events_to(s, 1.5));
+        let (mut seen, events) = split(events_to(s, 1.5));
         assert!(matches!(events[..], [Event::Cycles { t, kind: CycleKind::SelfExcited }] if (0.45..0.5).contains(&t)), "{events:?}");
         assert!((s.local_target() - 1e-7 * 0.1 * 1e-2).abs() <= 1e-22, "target {:e} at 1.5 s", s.local_target());
         let (later, events) = split(events_to(s, 4.0));
         assert_eq!(events, []);
-        pulls.extend(later);
-        pull_outs.push(pulls);
+        seen.extend(later);
+        overloads.push(seen);
     }
     assert_eq!((a.outputs(), a.stats()), (b.outputs(), b.stats()));
-    assert_eq!(pull_outs[0], pull_outs[1], "the restored run reports the same overloads");
+    assert_eq!(overloads[0], overloads[1], "the restored run reports the same overloads");
     // In one long step the cycle, found by a step, and the overloads, found
     // by steps and reported as their spans are committed, come in time order.
     let mut c = Simulation::new(p, 0.0, Some(1e-7), inputs).unwrap();
