@@ -6,8 +6,8 @@
 //! the Model Exchange run's byte form (`exchange_snapshot`).
 
 use super::cycles::CYCLE_FROM_SWINGS;
-use super::overload::{self, Crossings, Logged};
 use super::engine::{Integration, Segment, MAX_CANDIDATES};
+use super::overload::{self, Crossings, Logged};
 use super::queue::EventQueue;
 use super::types::{CycleKind, Overload};
 use super::{Event, Inputs, Simulation};
@@ -27,8 +27,6 @@ const TAG: &[u8; 4] = b"MBPT";
 /// 7: the motor overloads logged, and where the step under way crosses.
 pub(super) const VERSION: u32 = 7;
 const HEADER: usize = 4 + 4 + 8;
-/// The queued-event codes 7, 8, 9, in order.
-const OVERLOADS: [Overload; 3] = Overload::ALL;
 
 const SWITCHES: [Switch; 11] = [
     Switch::BrakeStops,
@@ -339,7 +337,8 @@ fn decode_event(r: &mut WordReader) -> Result<Event, StateError> {
         2 => Event::BrakeSlips { t, forward: flag()? },
         3 => Event::LiftOff { t },
         4 => Event::Landing { t },
-        7..=9 => Event::MotorOverload { t, how: OVERLOADS[kind as usize - 7], w1: value },
+        // Codes 7, 8, 9 in the order of `overload::index`.
+        7..=9 => Event::MotorOverload { t, how: Overload::ALL[kind as usize - 7], w1: value },
         6 => Event::Cycles {
             t,
             kind: match value {
@@ -476,7 +475,7 @@ where
         if !(dense.t1() > dense.t0() && dense.t0() <= t && t <= end && end <= dense.t1()) {
             return Err(StateError::Corrupt { what: "step under way does not cover the time" });
         }
-        let drives = run.pt.drive.law == crate::DriveLaw::SquirrelCage && !modes.emergency_stop;
+        let drives = Powertrain { modes, ..run.pt }.motor_drives();
         if !Crossings::could_be(at, overloads_logged, drives, t, end) {
             return Err(StateError::Corrupt { what: "motor overload the step under way cannot hold" });
         }
