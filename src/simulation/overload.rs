@@ -75,12 +75,6 @@ pub(super) struct Crossings {
     first: f64,
 }
 
-impl Default for Crossings {
-    fn default() -> Self {
-        Crossings::NONE
-    }
-}
-
 impl Crossings {
     pub(super) const NONE: Crossings = Crossings { at: [f64::INFINITY; 3], first: f64::INFINITY };
 
