@@ -441,7 +441,14 @@ impl<S: Stepper<N>> Integration<S> {
     }
 
     pub(super) fn advance(&mut self, t_end: f64, on_event: &mut dyn FnMut(&Event)) -> Result<(), SimError> {
-        let result = self.advance_to(t_end, on_event);
+        self.advance_within(t_end, STEP_BUDGET, on_event)
+    }
+
+    /// `advance` with a step budget of `budget` steps (a test runs out of
+    /// a small one to reach the error path).
+    #[inline]
+    fn advance_within(&mut self, t_end: f64, budget: u64, on_event: &mut dyn FnMut(&Event)) -> Result<(), SimError> {
+        let result = self.advance_to(t_end, budget, on_event);
         // A run that stops with an error reports what it found up to there
         // (cycles, the motor overloads of the spans it committed) with it.
         if result.is_err() {
@@ -450,7 +457,7 @@ impl<S: Stepper<N>> Integration<S> {
         result
     }
 
-    fn advance_to(&mut self, t_end: f64, on_event: &mut dyn FnMut(&Event)) -> Result<(), SimError> {
+    fn advance_to(&mut self, t_end: f64, budget: u64, on_event: &mut dyn FnMut(&Event)) -> Result<(), SimError> {
         self.flush_queue(on_event);
         if !t_end.is_finite() {
             return Err(SimError::NonFinite { t: self.t });
@@ -467,8 +474,8 @@ impl<S: Stepper<N>> Integration<S> {
             // bytes, and copying it out cost more than the peak search.
             if !self.seg_live {
                 steps += 1;
-                if steps > STEP_BUDGET {
-                    return Err(SimError::StepBudget { t: self.t, steps: STEP_BUDGET });
+                if steps > budget {
+                    return Err(SimError::StepBudget { t: self.t, steps: budget });
                 }
                 self.take_step(watch_motor)?;
                 continue;
@@ -932,5 +939,39 @@ mod tests {
             assert!(held.accepted - before.accepted > 50, "{law:?}: {before:?} -> {held:?}");
             assert_eq!(held.rejected, before.rejected, "{law:?}: rejected while held ({before:?} -> {held:?})");
         }
+    }
+
+    /// A run that stops with an error (here its step budget, made small)
+    /// still reports every motor overload of the spans it committed, and
+    /// none beyond. Load case 2 under 25 N.m: the motor pulls out at
+    /// about 1.1 s and is turned back later, and no mode changes on the
+    /// way, so nothing else flushes the queue before the error.
+    #[test]
+    fn a_run_stopped_by_an_error_reports_the_overloads_it_committed() {
+        use crate::model::params::DriveLaw;
+        use crate::simulation::Overload;
+        type Run = Integration<Switching<Dopri5<N>, N>>;
+        let p = Parameters { load_case: LoadCase::AcceleratingAtSpeed, drive: DriveLaw::SquirrelCage, m2: 25.0, ..Parameters::default() };
+        let overloads = |events: &[Event]| events.iter().filter_map(|e| if let Event::MotorOverload { t, how, .. } = e { Some((*t, *how)) } else { None }).collect::<Vec<_>>();
+        let mut whole_run = Vec::new();
+        let mut run = Run::new(p, 0.0, None, 1e-6, Inputs::default()).unwrap();
+        run.advance(5.0, &mut |e| whole_run.push(e.clone())).unwrap();
+        let all = overloads(&whole_run);
+        assert_eq!(all.iter().map(|o| o.1).collect::<Vec<_>>(), [Overload::PullsOut, Overload::DrivenBackwards]);
+        let mut stopped_past = [0; 2];
+        for budget in 1..400 {
+            let mut events = Vec::new();
+            let mut run = Run::new(p, 0.0, None, 1e-6, Inputs::default()).unwrap();
+            let Err(SimError::StepBudget { t, .. }) = run.advance_within(5.0, budget, &mut |e| events.push(e.clone())) else {
+                break;
+            };
+            let committed: Vec<_> = all.iter().copied().filter(|o| o.0 <= t).collect();
+            assert_eq!(overloads(&events), committed, "stopped at {t} after {budget} steps");
+            for (past, o) in stopped_past.iter_mut().zip(&all) {
+                *past += usize::from(o.0 <= t);
+            }
+        }
+        // The runs stopped on both sides of each crossing.
+        assert!(stopped_past[0] > 10 && stopped_past[1] > 0, "{stopped_past:?} runs stopped past {all:?}");
     }
 }

@@ -330,6 +330,42 @@ def test_a_motor_overload_is_logged_as_in_fmi2_and_returns_no_step_early(fmu3, f
     assert returns == []
 
 
+@pytest.mark.parametrize("params", [{"loadCase": 1, "drive": 2, "direction": 2, "preloaded": False},
+                                    {"loadCase": 1, "drive": 2, "preloaded": False, "M2": 15.0},
+                                    {"loadCase": 1, "drive": 2, "preloaded": False, "M2": 25.0}])
+def test_a_motor_overload_in_a_step_that_returns_early_is_logged_by_the_step_that_reaches_it(fmu3, fmu2, params):
+    """Squirrel-cage runs whose motor is turned back in a doStep that also
+    holds a lift-off or a landing, before it or after it. Each doStep asks
+    for the whole rest of the run and returns early at the next event: its
+    lines are those of the FMI 2.0 FMU's single step from 0 to the end whose
+    times lie in the span it reached, in order, so an overload after the
+    early return waits for the step that reaches it."""
+    _, events2 = fmi2_run(fmu2, params, STOP, STOP, TOL)
+    kinds = [kind for _, kind, _ in events2]
+    assert "driven backwards" in kinds and {"lifts off", "lands"} & set(kinds), events2
+    with Slave3(fmu3, early_return=True, logging_on=True) as s:
+        s.initialize(params, tol=TOL)
+        spans, logged = [], []
+        while s.t < STOP:
+            start, before = s.t, len(s.messages)
+            _, _, early, last = s.do_step(STOP - s.t)
+            lines = [m for _, c, m in s.messages[before:] if c == "logEvents"]
+            spans.append((start, last, early))
+            logged.append(lines)
+    assert sum(early for _, _, early in spans) >= 1, spans
+    # The turn-back lies in a step that returns early at a later event; in
+    # the runs that open, an earlier step, which asked for the whole run,
+    # returned early at the lift-off before it.
+    t_back = next(t for t, kind, _ in events2 if kind == "driven backwards")
+    assert any(early and a < t_back < b for a, b, early in spans), (t_back, spans)
+    returned_before = any(early and b < t_back for _, b, early in spans)
+    assert returned_before == (params.get("direction") != 2), (t_back, spans)
+    for (a, b, _), lines in zip(spans, logged):
+        want = [line for t, _, line in events2 if a < t <= b or (a == 0.0 and t == 0.0)]
+        assert lines == want, f"doStep from {a} to {b}"
+    assert [line for lines in logged for line in lines] == [line for _, _, line in events2]
+
+
 def test_slip_ring_jump_to_the_natural_curve_returns_early(fmu3, fmu2):
     """b1 = -3: the torque jumps where the resistors are all cut out; the
     master sees the jump at its time."""

@@ -240,7 +240,7 @@ class Slave3:
 # ---------------------------------------------------------------------------
 # The FMI 2.0 FMU of the same core, as the reference.
 
-EVENT_LINE = re.compile(r"at t = (\S+) s")
+EVENT_LINE = re.compile(r"(?:at|from) t = (\S+) s")  # "from" for a recognised cycle
 
 
 def event_kind(message):
