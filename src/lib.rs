@@ -25,8 +25,9 @@ pub mod solver;
 
 mod ffi;
 mod fmi;
+mod num;
 pub mod fmi2;
 pub mod fmi3;
 
 pub use model::params::{BrakeLaw, Direction, DriveLaw, LoadCase, Parameters, ParamError};
-pub use simulation::{CycleKind, Event, Inputs, Outputs, Overload, SimError, Simulation};
+pub use simulation::{BrakeOnset, CycleKind, Event, Inputs, Outputs, Overload, SimError, Simulation};

@@ -107,7 +107,9 @@ pub fn nen(p: &Parameters) -> f64 {
     let (e, m2) = (r.e, r.m2);
     match p.load_case {
         LoadCase::OpeningFromClosed => {
-            m2 + e * r.ma + 0.9 * ((e * r.ma).powi(2) + r.k * r.j2 * r.w0 * r.w0).sqrt()
+            // sqrt((e Ma)^2 + k J2 w0^2), without squaring data that are
+            // representable into ones that are not.
+            m2 + e * r.ma + 0.9 * (e * r.ma).hypot(r.w0 * (r.k * r.j2).sqrt())
         }
         LoadCase::AcceleratingAtSpeed => PHI_A * e * (m2 + r.ma) + (1.0 - PHI_A * e).abs() * m2,
         LoadCase::BrakingAtFullSpeed => PHI_A * e * r.mbr + (1.0 - PHI_A * e).abs() * m2,

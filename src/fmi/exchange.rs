@@ -9,6 +9,7 @@ use super::description::{LogCategory, NUMBER_OF_EVENT_INDICATORS, NUMBER_OF_STAT
 use super::instance::Instance;
 use super::logging::{Logger, Status};
 use super::state_machine::Phase;
+use super::variables::Calculated;
 use crate::simulation::exchange::{NotFinite, INDICATOR_COUNT, STATE_COUNT};
 use crate::simulation::{Event, Exchange};
 
@@ -37,7 +38,8 @@ impl Instance {
     pub(crate) fn exit_initialization_exchange(&mut self) -> Status {
         let Instance { log, run, .. } = self;
         let (params, start, inputs) = (run.params, run.experiment.start_time, run.inputs);
-        match Exchange::new(params, start, inputs, &mut |e| log_event(log, e)) {
+        let checked = Calculated::checked_valid(&params);
+        match checked.and_then(|_| Exchange::new(params, start, inputs, &mut |e| log_event(log, e))) {
             Ok(ex) => {
                 run.exchange = Some(ex);
                 run.time = start;

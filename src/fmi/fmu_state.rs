@@ -29,6 +29,7 @@
 //! Decoding trusts nothing: every length, tag, enumeration index, Boolean
 //! and number is checked, and any failure is an error, never a panic.
 
+use crate::num::Num;
 use super::description::{GUID, INSTANTIATION_TOKEN};
 use super::instance::{Experiment, Instance, Session, TIME_TOLERANCE};
 use super::state_machine::Phase;
@@ -295,7 +296,7 @@ pub(crate) fn deserialize(bytes: &[u8], standard: Standard) -> Result<Session, S
     let terminated = r.flag("the terminated flag")?;
     let at_time = |t: f64, what: &str| {
         if (t - time).abs() > TIME_TOLERANCE * time.abs().max(1.0) {
-            return Err(format!("the {what} is at t = {t} but the FMU at t = {time}"));
+            return Err(format!("the {what} is at t = {} but the FMU at t = {}", Num(t), Num(time)));
         }
         Ok(())
     };
@@ -349,7 +350,7 @@ impl Instance {
         }
         let (mine, theirs) = (self.run.params.named_values(), state.params.named_values());
         let (name, here, there) = mine.iter().zip(theirs.iter()).find_map(|(&(name, a), &(_, b))| {
-            (a.to_bits() != b.to_bits()).then_some((name, a, b))
+            (a.to_bits() != b.to_bits()).then_some((name, Num(a), Num(b)))
         })?;
         Some(format!(
             "the state was saved with {name} = {there}, this instance runs with {name} = {here}: \

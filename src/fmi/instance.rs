@@ -11,7 +11,8 @@
 //!   freeing recover.
 
 use super::description::{by_vr, Causality, LogCategory, VarInfo, Variability, DEFAULT_TOLERANCE, ENUM_TYPES, TIME_VR};
-use super::logging::{Logger, Num, Status};
+use super::logging::{Logger, Status};
+use crate::num::Num;
 use super::state_machine::{self, Call, Interface, Phase, Refusal};
 use super::value::{Kind, Value};
 use super::variables::{self, Binding, Calculated, Refused};
@@ -273,11 +274,14 @@ impl Instance {
     }
 
     /// A run on the current values, for the experiment's stop time if one was
-    /// declared (steps past it are refused); `Simulation` validates the parameters.
+    /// declared (steps past it are refused); `Simulation` validates the parameters,
+    /// and the calculated parameters must not overflow.
     fn new_simulation(run: &Session) -> Result<Simulation, ParamError> {
         let e = &run.experiment;
         let tolerance = e.tolerance.or(Some(DEFAULT_TOLERANCE));
-        Simulation::with_stop_time(run.params, e.start_time, e.stop_time, tolerance, run.inputs)
+        let sim = Simulation::with_stop_time(run.params, e.start_time, e.stop_time, tolerance, run.inputs)?;
+        Calculated::checked(&run.params)?;
+        Ok(sim)
     }
 
     /// Ends initialization in `next` (FMI 3.0 with eventModeUsed: Event Mode).
@@ -379,9 +383,7 @@ impl Instance {
     fn calculated(&self) -> Result<Calculated, Status> {
         // After initialization the parameters are known valid.
         if self.run.sim.is_none() {
-            if let Err(e) = self.run.params.validate() {
-                return Err(self.unavailable("calculated parameters", &e));
-            }
+            return Calculated::checked_valid(&self.run.params).map_err(|e| self.unavailable("calculated parameters", &e));
         }
         Ok(Calculated::of(&self.run.params))
     }
@@ -530,7 +532,9 @@ impl Instance {
         }
         if !(ccp.is_finite() && same_time(ccp, t)) {
             return refused(self.error(format!(
-                "currentCommunicationPoint = {ccp} is not the FMU's time {t}; to repeat or go back, restore an FMU state first"
+                "currentCommunicationPoint = {} is not the FMU's time {}; to repeat or go back, restore an FMU state first",
+                Num(ccp),
+                Num(t)
             )));
         }
         let t_end = ccp + h;

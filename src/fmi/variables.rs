@@ -10,7 +10,8 @@
 
 use super::description::{Causality, Var, VarInfo, VARIABLES};
 use super::value::Value;
-use crate::model::params::{BrakeLaw, Direction, DriveLaw, LoadCase, Parameters};
+use crate::model::params::{BrakeLaw, Direction, DriveLaw, LoadCase, ParamError, Parameters};
+use crate::num::Num;
 use crate::rules;
 use crate::simulation::{Inputs, Locals, Outputs};
 
@@ -26,6 +27,49 @@ impl Calculated {
     /// The caller makes sure `p` is valid: the rules assume it.
     pub(crate) fn of(p: &Parameters) -> Calculated {
         Calculated { derived: rules::derived(p), nen: rules::nen(p), damped: rules::damped(p) }
+    }
+
+    /// Those of valid parameters `p`, refused where one overflows (data
+    /// each finite, such as `M1 = 1e200`, can square beyond f64): an `inf`
+    /// read back with an OK status would be nonsense, and a run from such
+    /// data fails at its first step. Named as the description names it.
+    pub(crate) fn checked(p: &Parameters) -> Result<Calculated, ParamError> {
+        let c = Calculated::of(p);
+        // Every field, by a destructuring that a new one must join.
+        let Calculated { derived: rules::Derived { epsilon, omega, zeta, rule_omega, rule_zeta, phi_zeta, w_sync }, nen, damped } = c;
+        if [epsilon, omega, zeta, rule_omega, rule_zeta, phi_zeta, w_sync, nen, damped].iter().all(|x| x.is_finite()) {
+            return Ok(c);
+        }
+        Err(c.overflowed())
+    }
+
+    /// The refusal of calculated parameters of which one is not finite.
+    #[cold]
+    fn overflowed(&self) -> ParamError {
+        for info in VARIABLES.iter() {
+            let Binding::Calculated(get) = binding(info.var) else { continue };
+            if let Value::Real(x) = get(self) {
+                if !x.is_finite() {
+                    return ParamError::Inconsistent {
+                        names: info.name,
+                        message: format!(
+                            "{} = {} with these data: the calculated parameter overflows; give the data in units \
+                             that keep it finite (kN.m for N.m, say)",
+                            info.name,
+                            Num(x)
+                        ),
+                    };
+                }
+            }
+        }
+        // Each field is a variable's (the tests read them all); never a panic here.
+        ParamError::Inconsistent { names: "", message: "a calculated parameter overflows with these data".into() }
+    }
+
+    /// Those of `p`, refused where `p` is invalid or one of them overflows.
+    pub(crate) fn checked_valid(p: &Parameters) -> Result<Calculated, ParamError> {
+        p.validate()?;
+        Self::checked(p)
     }
 }
 

@@ -7,6 +7,7 @@
 //! piece's formula (also a little outside its interval, as the stepper's
 //! stages need), and `branch_bounds` gives the per-unit speeds where it ends.
 
+use crate::num::{Fixed, Num};
 use super::params::{MotorData, ParamError};
 
 /// Every refusal of motor data names all three values: they are only wrong
@@ -31,23 +32,24 @@ impl SquirrelCage {
     /// (motor.Mst = 15.82, motor.Mbd = 19.11, motor.sb = 0.4: motor.Mst must be < ... = 15.6...)`).
     pub fn from_data(m: &MotorData) -> Result<Self, ParamError> {
         let (mst, mbd, sb) = (m.mst, m.mbd, m.sb);
+        let (mst_, mbd_, sb_) = (Num(mst), Num(mbd), Num(sb));
         // Each test is written so that NaN fails it: NaN compares false.
         if !(mst.is_finite() && mbd.is_finite() && sb.is_finite()) {
             return Err(inconsistent(format!(
-                "motor data inconsistent: motor.Mst = {mst}, motor.Mbd = {mbd} and \
-                 motor.sb = {sb} must all be finite"
+                "motor data inconsistent: motor.Mst = {mst_}, motor.Mbd = {mbd_} and \
+                 motor.sb = {sb_} must all be finite"
             )));
         }
         if !(sb > 0.0 && sb < 1.0) {
             return Err(inconsistent(format!(
-                "motor data inconsistent: motor.sb = {sb} must be in (0, 1) \
+                "motor data inconsistent: motor.sb = {sb_} must be in (0, 1) \
                  (the breakdown lies between standstill and synchronous speed)"
             )));
         }
         if !(mst > 0.0 && mst < mbd) {
             return Err(inconsistent(format!(
                 "motor data inconsistent: need 0 < motor.Mst < motor.Mbd \
-                 (got motor.Mst = {mst}, motor.Mbd = {mbd}; the breakdown torque is the maximum)"
+                 (got motor.Mst = {mst_}, motor.Mbd = {mbd_}; the breakdown torque is the maximum)"
             )));
         }
         let a0 = sb * sb;
@@ -60,11 +62,12 @@ impl SquirrelCage {
             // a1 > -2 sb, is Mst (1 - sb)^2 > 0): the bound the user can act on.
             let mst_max = 4.0 * mbd * sb / ((1.0 + sb) * (1.0 + sb));
             return Err(inconsistent(format!(
-                "motor data inconsistent: |a1| = {:.2} >= 2 sb = {:.2}, the torque-slip curve has a pole \
-                 (motor.Mst = {mst}, motor.Mbd = {mbd}, motor.sb = {sb}: \
-                 motor.Mst must be < 4 motor.Mbd motor.sb / (1 + motor.sb)^2 = {mst_max:.4})",
-                a1.abs(),
-                2.0 * sb
+                "motor data inconsistent: |a1| = {} >= 2 sb = {}, the torque-slip curve has a pole \
+                 (motor.Mst = {mst_}, motor.Mbd = {mbd_}, motor.sb = {sb_}: \
+                 motor.Mst must be < 4 motor.Mbd motor.sb / (1 + motor.sb)^2 = {})",
+                Fixed(a1.abs(), 2),
+                Fixed(2.0 * sb, 2),
+                Fixed(mst_max, 4)
             )));
         }
         // Mbd (2 sb + a1) and Mst (1 + a1 + sb^2) agree in exact arithmetic;

@@ -6,6 +6,7 @@
 //! Every check names the FMU variable (`motor.sb`, not `sb`), the value and
 //! the rule it breaks, because that text goes verbatim to the importer's log.
 
+use crate::num::Num;
 use super::parameter_table::{Param, COUNT, PARAMETERS};
 use std::fmt;
 
@@ -177,7 +178,7 @@ impl fmt::Display for ParamError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
             ParamError::OutOfDomain { name, value, rule } => {
-                write!(f, "{name} must be {rule} (got {value})")
+                write!(f, "{name} must be {rule} (got {})", Num(*value))
             }
             ParamError::Inconsistent { message, .. } => f.write_str(message),
         }
@@ -233,7 +234,10 @@ impl Parameters {
             names,
             message: format!(
                 "{} = {} and {} = {}: {what} must be finite (it overflows: the natural frequency is not representable)",
-                a.0, a.1, b.0, b.1
+                a.0,
+                Num(a.1),
+                b.0,
+                Num(b.1)
             ),
         };
         if !(k / j1).is_finite() {
@@ -269,7 +273,8 @@ impl Parameters {
                 message: format!(
                     "motor data inconsistent: motor.Mst = {} must be < motor.Mbd = {} \
                      (the starting torque lies below the breakdown torque)",
-                    m.mst, m.mbd
+                    Num(m.mst),
+                    Num(m.mbd)
                 ),
             });
         }
@@ -281,7 +286,8 @@ impl Parameters {
             return Err(ParamError::Inconsistent {
                 names: "motor.b0, motor.sb",
                 message: format!(
-                    "motor.b0 (1 - motor.sb) = {teeth} saw-tooth steps below breakdown; at most {MAX_TEETH} are supported"
+                    "motor.b0 (1 - motor.sb) = {} saw-tooth steps below breakdown; at most {MAX_TEETH} are supported",
+                    Num(teeth)
                 ),
             });
         }

@@ -478,6 +478,22 @@ impl Powertrain {
         }
     }
 
+    /// The upper edge of the smoothed pulse's window [rad/s] when the brake
+    /// slides above it, where the pulse gives no torque, and the sliding
+    /// speed does not fall at `y`: a brake that does not act unless the
+    /// motion slows by itself (a load that drives the bridge on, or none).
+    pub fn idle_brake_edge(&self, y: &State) -> Option<f64> {
+        let sliding = matches!(self.modes.brake, BrakeMode::Forward | BrakeMode::Backward);
+        let (_, vb) = self.pulse_window();
+        if !(sliding && self.modes.brake_clipped && self.sliding_speed(y) >= vb) {
+            return None;
+        }
+        let dy = self.derivative(y);
+        let w1_rate = dy[DTHETA] + dy[W2];
+        let falling = if self.modes.brake == BrakeMode::Backward { w1_rate > 0.0 } else { w1_rate < 0.0 };
+        (!falling).then_some(vb)
+    }
+
     /// The brake's sliding speed: w1 in the direction it slides.
     #[inline]
     fn sliding_speed(&self, y: &State) -> f64 {

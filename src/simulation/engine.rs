@@ -6,7 +6,7 @@ use super::cycles::Cycles;
 use super::error_scale::{state_scale, Reached};
 use super::overload::{Crossings, Logged};
 use super::queue::EventQueue;
-use super::types::CycleKind;
+use super::types::{BrakeOnset, CycleKind};
 use super::{Event, Inputs, Outputs, SimError, Simulation};
 use crate::model::params::Parameters;
 use crate::model::powertrain::{Loads, Powertrain, State, Switch, Transition, DTHETA, MECHANICAL, N, PHI2, THETA, W2};
@@ -333,7 +333,7 @@ impl<S: Stepper<N>> Integration<S> {
         run.peak = (run.pt.shaft.k * y[THETA]).abs();
         if params.load_case == crate::LoadCase::BrakingAtFullSpeed || inputs.emergency_stop {
             run.pt.apply_emergency_stop(&run.y);
-            run.queue(Event::EmergencyStop { t: start_time });
+            run.queue(Event::EmergencyStop { t: start_time, onset: BrakeOnset::of(&run.pt, &run.y) });
         }
         run.settle_and_restart(None);
         Ok(run)
@@ -360,7 +360,7 @@ impl<S: Stepper<N>> Integration<S> {
         }
         if stop_now {
             self.pt.apply_emergency_stop(&self.y);
-            self.queue(Event::EmergencyStop { t: self.t });
+            self.queue(Event::EmergencyStop { t: self.t, onset: BrakeOnset::of(&self.pt, &self.y) });
         }
         // A new load keeps the right-hand side's Jacobian, and so the step
         // size; an emergency stop does not (see `settle_and_restart`).

@@ -15,8 +15,10 @@
 //!   torque, so the importer locates each one as an event, and the peak is
 //!   folded in there (and at every event and completed step).
 
+use crate::num::Num;
 use super::engine::{SETTLE_LIMIT, STALL_LIMIT};
 use super::error_scale::state_scale;
+use super::types::BrakeOnset;
 use super::{Event, Inputs, Outputs, SimError};
 use crate::model::params::{LoadCase, ParamError, Parameters};
 use crate::model::powertrain::{BrakeMode, DeckMode, Loads, Powertrain, State, Switch, SwitchSet, Transition, DTHETA, PHI2, THETA, W2};
@@ -117,7 +119,7 @@ pub struct NotFinite {
 
 impl fmt::Display for NotFinite {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "{} = {} is not a finite number: refused, the previous values are kept", self.what, self.value)
+        write!(f, "{} = {} is not a finite number: refused, the previous values are kept", self.what, Num(self.value))
     }
 }
 
@@ -168,7 +170,7 @@ impl Exchange {
         if params.load_case == LoadCase::BrakingAtFullSpeed || inputs.emergency_stop {
             run.pt.apply_emergency_stop(&run.y);
             run.watched = run.pt.switches_entered_at(&run.y);
-            on_event(&Event::EmergencyStop { t: start_time });
+            on_event(&Event::EmergencyStop { t: start_time, onset: BrakeOnset::of(&run.pt, &run.y) });
         }
         run.settle(on_event);
         Ok(run)
@@ -291,7 +293,7 @@ impl Exchange {
         if self.inputs.emergency_stop && !self.pt.modes.emergency_stop {
             self.pt.apply_emergency_stop(&self.y);
             self.watched = self.pt.switches_entered_at(&self.y);
-            on_event(&Event::EmergencyStop { t: self.t });
+            on_event(&Event::EmergencyStop { t: self.t, onset: BrakeOnset::of(&self.pt, &self.y) });
             changed = true;
         }
         let (switched, needs_more) = self.settle(on_event);

@@ -27,7 +27,7 @@ use engine::{with_run, Engine};
 pub use engine::STEP_BUDGET;
 pub use exchange::Exchange;
 pub use snapshot::StateError;
-pub use types::{CycleKind, Event, Inputs, Locals, Outputs, Overload, SimError};
+pub use types::{BrakeOnset, CycleKind, Event, Inputs, Locals, Outputs, Overload, SimError};
 
 /// One run. Plain data: `clone()` is a complete snapshot.
 #[derive(Clone, Debug)]

@@ -2,6 +2,7 @@
 //! it locates (for the log) and why an `advance` can stop short.
 
 use crate::model::powertrain::{BranchChange, BrakeMode, DeckMode, Powertrain, State, SwitchSet, Transition, DTHETA, PHI2, THETA, W2};
+use crate::num::Num;
 use std::fmt;
 
 /// The model's inputs; each holds its value until it is set again.
@@ -83,10 +84,36 @@ impl Outputs {
     }
 }
 
+/// How the brake takes J1 at an emergency stop, for its log line.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum BrakeOnset {
+    /// J1 moves, and the brake slides against it.
+    Slides,
+    /// J1 is at rest, and the brake holds it there.
+    Holds,
+    /// J1 slides faster than the smoothed pulse's upper edge `edge`
+    /// [rad/s], where the pulse gives no torque, and its speed does not
+    /// fall: the brake acts only once the speed falls below the edge.
+    Idle { edge: f64 },
+}
+
+impl BrakeOnset {
+    /// The onset of a brake just applied to a run at `y`.
+    pub(crate) fn of(pt: &Powertrain, y: &State) -> Self {
+        if pt.modes.brake == BrakeMode::Stuck {
+            BrakeOnset::Holds
+        } else if let Some(edge) = pt.idle_brake_edge(y) {
+            BrakeOnset::Idle { edge }
+        } else {
+            BrakeOnset::Slides
+        }
+    }
+}
+
 /// A discrete event of the run, for the log (`logEvents`).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Event {
-    EmergencyStop { t: f64 },
+    EmergencyStop { t: f64, onset: BrakeOnset },
     BrakeHeld { t: f64, holding_torque: f64 },
     BrakeSlips { t: f64, forward: bool },
     LiftOff { t: f64 },
@@ -135,7 +162,7 @@ impl Event {
     /// When it happened.
     pub fn time(&self) -> f64 {
         match *self {
-            Event::EmergencyStop { t }
+            Event::EmergencyStop { t, .. }
             | Event::BrakeHeld { t, .. }
             | Event::BrakeSlips { t, .. }
             | Event::LiftOff { t }
@@ -174,20 +201,36 @@ impl Event {
 
 impl fmt::Display for Event {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        // Every number in exponent form where plain digits would run long.
+        let t = Num(self.time());
         match *self {
-            Event::EmergencyStop { t } => write!(f, "emergency stop at t = {t} s: drive off, brake on"),
-            Event::BrakeHeld { t, holding_torque } => {
-                write!(f, "brake held at t = {t} s (holding torque {holding_torque} N.m)")
+            Event::EmergencyStop { onset, .. } => {
+                write!(f, "emergency stop at t = {t} s: drive off, brake on")?;
+                match onset {
+                    BrakeOnset::Slides => Ok(()),
+                    BrakeOnset::Holds => write!(f, ", holding J1 at rest"),
+                    BrakeOnset::Idle { edge } => write!(
+                        f,
+                        ", but J1 slides faster than {} rad/s, the upper edge of the smoothed brake's pulse, which \
+                         gives no torque above it, and its speed does not fall: the brake acts only once the speed \
+                         falls below that edge, and may never",
+                        Num(edge)
+                    ),
+                }
             }
-            Event::BrakeSlips { t, forward } => write!(
+            Event::BrakeHeld { holding_torque, .. } => {
+                write!(f, "brake held at t = {t} s (holding torque {} N.m)", Num(holding_torque))
+            }
+            Event::BrakeSlips { forward, .. } => write!(
                 f,
                 "brake slips at t = {t} s ({} direction)",
                 if forward { "opening" } else { "closing" }
             ),
-            Event::LiftOff { t } => write!(f, "deck lifts off its supports at t = {t} s"),
-            Event::Landing { t } => write!(f, "deck lands on its supports at t = {t} s"),
-            Event::DriveBranch { t, what } => write!(f, "drive law switches at t = {t} s: {}", what.message()),
-            Event::MotorOverload { t, how, w1 } => {
+            Event::LiftOff { .. } => write!(f, "deck lifts off its supports at t = {t} s"),
+            Event::Landing { .. } => write!(f, "deck lands on its supports at t = {t} s"),
+            Event::DriveBranch { what, .. } => write!(f, "drive law switches at t = {t} s: {}", what.message()),
+            Event::MotorOverload { how, w1, .. } => {
+                let w1 = Num(w1);
                 match how {
                     Overload::PullsOut => write!(
                         f,
@@ -205,7 +248,7 @@ impl fmt::Display for Event {
                 }
                 write!(f, " (logged once a run)")
             }
-            Event::Cycles { t, kind } => {
+            Event::Cycles { kind, .. } => {
                 let (what, why) = match kind {
                     CycleKind::StickSlip => ("brake in stick-slip cycles from t = ", "its third hold"),
                     CycleKind::Bouncing => (
@@ -253,16 +296,17 @@ impl SimError {
 
 impl fmt::Display for SimError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let t = Num(self.time());
         match *self {
-            SimError::StepBudget { t, steps } => write!(
+            SimError::StepBudget { steps, .. } => write!(
                 f,
                 "step budget of {steps} internal steps used up at t = {t} s; use shorter communication steps"
             ),
-            SimError::StepSizeUnderflow { t } => {
+            SimError::StepSizeUnderflow { .. } => {
                 write!(f, "step size underflow at t = {t} s (the model is too stiff for the tolerance)")
             }
-            SimError::NonFinite { t } => write!(f, "state became NaN or infinite at t = {t} s"),
-            SimError::Chattering { t } => write!(
+            SimError::NonFinite { .. } => write!(f, "state became NaN or infinite at t = {t} s"),
+            SimError::Chattering { .. } => write!(
                 f,
                 "mode changes chatter at t = {t} s without the time moving on (the model cannot leave this point)"
             ),

@@ -1,9 +1,9 @@
 //! The powertrain library against independent truth: the closed forms of
 //! docs/model.md §6, energy balances, and the behaviour docs/model.md §2-4 prescribes.
 
-use movable_bridge_powertrain::model::params::{BrakeLaw, Direction, DriveLaw, LoadCase, Parameters};
+use movable_bridge_powertrain::model::params::{BrakeData, BrakeLaw, Direction, DriveLaw, LoadCase, Parameters};
 use movable_bridge_powertrain::model::powertrain::{Powertrain, E_BRAKE, E_DAMPER, E_DRIVE, E_LOAD};
-use movable_bridge_powertrain::{Event, Inputs, Outputs, Overload, Simulation};
+use movable_bridge_powertrain::{BrakeOnset, Event, Inputs, Outputs, Overload, Simulation};
 
 #[path = "sets.rs"]
 mod sets;
@@ -202,6 +202,57 @@ fn energy_balance_holds_in_every_load_case() {
     }
 }
 
+/// The smoothed pulse `B(v)` of docs/model.md §4, written out here.
+fn pulse_by_formula(p: &Parameters, v: f64) -> f64 {
+    use std::f64::consts::FRAC_2_PI;
+    FRAC_2_PI * (p.brake.c1 * v).atan() - FRAC_2_PI * (p.brake.c2 * (v - p.wn)).atan() - 1.0
+}
+
+/// How the brake takes J1 at an emergency stop is in its log line. Above
+/// the smoothed pulse's window (B < 0 from just below wn up) the brake gives
+/// no torque: where a load slows J1 (the default braking run) it engages
+/// at once; where nothing slows it, closing under the deck's weight or
+/// opening with no load, it never acts, and the line says so at the stop.
+#[test]
+fn an_emergency_stop_says_how_the_brake_takes_j1() {
+    let lc3 = Parameters { load_case: LoadCase::BrakingAtFullSpeed, ..Parameters::default() };
+    let onset = |p: Parameters, inputs: Inputs| {
+        let mut s = Simulation::new(p, 0.0, Some(1e-8), inputs).expect("valid parameters");
+        let ev = run_to(&mut s, 10.0);
+        let Some(&Event::EmergencyStop { t, onset }) = ev.first() else { panic!("{ev:?}") };
+        assert_eq!(t, 0.0);
+        (onset, ev[0].to_string(), s)
+    };
+    // The default braking run: the load slows it into the window at once.
+    let (o, line, s) = onset(lc3, Inputs::default());
+    assert_eq!(o, BrakeOnset::Slides, "{line}");
+    assert_eq!(line, "emergency stop at t = 0 s: drive off, brake on");
+    assert!(s.outputs().brake_held, "the default braking run ends held");
+    // Closing under the deck's weight, and opening with no load.
+    for p in [Parameters { direction: Direction::Closing, ..lc3 }, Parameters { m2: 0.0, ..lc3 }] {
+        let (o, line, mut s) = onset(p, Inputs::default());
+        let BrakeOnset::Idle { edge } = o else { panic!("{:?} M2 = {}: {line}", p.direction, p.m2) };
+        // The window's upper edge: B(edge) = 0, below wn, B > 0 just below it.
+        assert!(pulse_by_formula(&p, edge).abs() < 1e-12 && edge < p.wn, "edge {edge}");
+        assert!(pulse_by_formula(&p, edge - 1e-6) > 0.0 && pulse_by_formula(&p, edge + 1e-6) < 0.0);
+        assert!(line.contains(&format!("faster than {edge} rad/s")) && line.ends_with("and may never"), "{line}");
+        // It never acts: no torque, and the speed never falls below wn.
+        assert!(s.outputs().w1.abs() >= p.wn - 1e-9, "{:?}: w1 = {}", p.direction, s.outputs().w1);
+        for i in 1..=100 {
+            run_to(&mut s, 10.0 + 0.1 * i as f64);
+            assert_eq!(s.outputs().brake_torque, 0.0);
+        }
+    }
+    // The constant brake acts at any speed.
+    let constant = Parameters { direction: Direction::Closing, brake: BrakeData { law: BrakeLaw::Constant, ..lc3.brake }, ..lc3 };
+    assert_eq!(onset(constant, Inputs::default()).0, BrakeOnset::Slides);
+    // J1 at rest when the stop comes (opening from the supports): held.
+    let (o, line, s) = onset(Parameters::default(), Inputs { emergency_stop: true, ..Inputs::default() });
+    assert_eq!(o, BrakeOnset::Holds, "{line}");
+    assert_eq!(line, "emergency stop at t = 0 s: drive off, brake on, holding J1 at rest");
+    assert!(s.outputs().brake_held && s.outputs().w1 == 0.0);
+}
+
 #[test]
 fn emergency_stop_input_during_opening_latches_and_brakes() {
     let mut s = sim(Parameters::default(), 1e-8);
@@ -210,7 +261,7 @@ fn emergency_stop_input_during_opening_latches_and_brakes() {
     assert!(w_before > 0.0);
     s.set_inputs(Inputs { emergency_stop: true, ..Inputs::default() });
     let ev = run_to(&mut s, 3.5);
-    assert!(matches!(ev.first(), Some(Event::EmergencyStop { t }) if *t == 3.0), "{ev:?}");
+    assert!(matches!(ev.first(), Some(Event::EmergencyStop { t, .. }) if *t == 3.0), "{ev:?}");
     assert_eq!(s.outputs().motor_torque, 0.0);
     s.set_inputs(Inputs::default()); // latched: switching it off does nothing
     let ev = run_to(&mut s, 10.0);
@@ -793,7 +844,7 @@ fn a_snapshot_or_a_restart_inside_the_step_of_an_overload_keeps_the_log_right() 
     c.set_inputs(Inputs { emergency_stop: true, ..Inputs::default() });
     before.extend(run_to(&mut c, 5.0));
     assert_eq!(key(&before), [], "{before:?}");
-    assert!(matches!(before[..], [Event::EmergencyStop { t }, ..] if t == t_stop), "{before:?}");
+    assert!(matches!(before[..], [Event::EmergencyStop { t, .. }, ..] if t == t_stop), "{before:?}");
     assert!(c.outputs().w1 < 0.6 * p.wn / (1.0 - p.motor.sn), "test premise: it slows through it (w1 = {})", c.outputs().w1);
 }
 

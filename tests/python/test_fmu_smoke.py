@@ -161,6 +161,32 @@ def test_calculated_parameters_follow_model_md(fmu):
     s.close()
 
 
+def test_calculated_parameters_that_overflow_are_refused_naming_them(fmu):
+    """Data each finite can overflow what is computed from them: an inf read
+    back with status OK would be nonsense. c = 1e308 overflows zeta (and a
+    run from it fails at its first step): refused at exit, naming zeta, and
+    not readable in initialization mode. M1 = 1e200 does not overflow the
+    rules: they are linear in M1 for w0 = 0 (model.md §5), so rule.nen is
+    the default's with M1 scaled."""
+    s = Slave(fmu)
+    s.setupExperiment(startTime=0)
+    s.enterInitializationMode()
+    s.set_real(c=1e308)
+    expect_status(ERROR, lambda: s.real("zeta"))
+    expect_status(ERROR, s.fmu.exitInitializationMode)
+    errors = s.error_messages()
+    assert len(errors) == 2 and all("zeta = inf" in m and "overflows" in m for m in errors), errors
+    s.close()
+    M1, M2, e = 1e200, 7.35, 0.117 / (0.175 + 0.117)
+    s = Slave(fmu)
+    s.initialize(M1=M1)
+    nen, damped = s.real("rule.nen", "rule.damped")
+    assert nen == pytest.approx(M2 + 1.9 * e * (M1 - M2), rel=1e-14)
+    assert math.isfinite(damped) and damped > e * M1
+    assert s.error_messages() == []
+    s.close()
+
+
 def test_wrong_state_call_is_an_error_naming_function_and_state(fmu):
     s = Slave(fmu)
     expect_status(ERROR, lambda: s.doStep(0.0, 0.1))
@@ -367,6 +393,53 @@ def test_a_motor_that_cannot_carry_its_load_logs_its_pull_out_and_its_turn_back(
         slope = rhs(t_ref, ref.y_events[0][0])[1]
         # The speed error the default tolerance (1e-6) allows, in time.
         assert abs(t - t_ref) < 10 * 1e-6 * p["wn"] / abs(slope), (line, t_ref)
+
+
+def test_an_emergency_stop_above_the_smoothed_pulse_says_the_brake_may_never_act(fmu):
+    """Closing under the deck's weight at full speed, the default smoothed
+    brake gives no torque (its pulse B(v) is negative from just below wn
+    up, model.md §4) and nothing slows J1: the emergency stop's line says
+    so, with the window's upper edge, where B(v) = 0 by the formula."""
+    s = Slave(fmu, logging_on=True)
+    s.fmu.setInteger([s.vr["loadCase"], s.vr["direction"]], [3, 2])
+    s.initialize()
+    for i in range(20):
+        s.doStep(0.5 * i, 0.5)
+        assert s.real("brakeTorque") == [0.0]
+    w1, = s.real("w1")
+    s.close()
+    assert w1 < -102.1, w1
+    line, = [m for st, c, m in s.messages if c == "logEvents"]
+    assert line.startswith("emergency stop at t = 0 s: drive off, brake on, but J1 slides faster than "), line
+    assert line.endswith("the brake acts only once the speed falls below that edge, and may never"), line
+    edge = float(re.search(r"faster than (\S+) rad/s", line).group(1))
+    c1 = c2 = 1.0
+    pulse = lambda v: 2 / math.pi * (math.atan(c1 * v) - math.atan(c2 * (v - 102.1))) - 1
+    assert abs(pulse(edge)) < 1e-12 and pulse(edge - 1e-3) > 0 > pulse(edge + 1e-3), edge
+
+
+def test_log_lines_print_tiny_and_huge_numbers_in_exponent_form(fmu):
+    """A slip-ring motor under 25 N.m turns back at once: its first branch
+    change comes 3e-13 s into the run, which plain digits would print with
+    29 of them; a refused c = -1e-300 would take 300."""
+    s = Slave(fmu, logging_on=True)
+    s.fmu.setInteger([s.vr["drive"]], [3])
+    s.initialize(M2=25.0)
+    s.doStep(0.0, 1.0)
+    s.close()
+    lines = [m for st, c, m in s.messages if c == "logEvents"]
+    times = [float(t) for t in re.findall(r"at t = (\S+) s", " ".join(lines))]
+    assert lines and 0 < times[0] < 1e-5 and "e-" in lines[0], lines
+    s = Slave(fmu)
+    s.setupExperiment(startTime=0)
+    s.enterInitializationMode()
+    s.set_real(c=-1e-300)
+    expect_status(ERROR, s.fmu.exitInitializationMode)
+    lines += s.error_messages()
+    s.close()
+    assert "c must be finite and >= 0 (got -1e-300)" in lines[-1], lines
+    for line in lines:
+        assert not re.search(r"\d{20}", line) and len(line) < 400, line
 
 
 def test_instantiate_refuses_unknown_type_wrong_guid_and_missing_name(fmu):

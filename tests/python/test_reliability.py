@@ -34,14 +34,17 @@ def mst_pole(sb, mbd=MBD):
 
 
 def rust_display(x):
-    """A number as the FMU's messages print it (Rust's `{}`: shortest
-    round-trip digits, never an exponent)."""
+    """A number as the FMU's messages print it (README, Reliability): the
+    shortest round-trip digits, in exponent form (Rust's `1e-300`) for
+    magnitudes below 1e-5 or from 1e16 up."""
     if isinstance(x, int):
         return str(x)
     if math.isnan(x):
         return "NaN"
     if math.isinf(x):
         return "inf" if x > 0 else "-inf"
+    if x != 0 and not 1e-5 <= abs(x) < 1e16:
+        return np.format_float_scientific(x, unique=True, trim="-", exp_digits=1).replace("e+", "e")
     return np.format_float_positional(x, unique=True, trim="-")
 
 

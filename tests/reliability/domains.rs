@@ -63,8 +63,11 @@ pub(crate) fn assert_refused(p: &Parameters, name: &str, value: f64, what: &str)
     let msg = err.to_string();
     assert!(err.names().split(", ").any(|n| n == name), "{what}: error names {:?}, not {name}: {msg}", err.names());
     assert!(msg.contains(name), "{what}: message does not name {name}: {msg}");
-    // The value exactly as Rust prints it (the FMU's log line uses the same text).
-    assert!(msg.contains(&format!("{value}")), "{what}: message does not give the value {value}: {msg}");
+    // The value as Rust prints it, or in exponent form where plain digits
+    // would run long (-5e-324, not 324 digits).
+    let shown = [format!("{value}"), format!("{value:e}")];
+    assert!(shown.iter().any(|v| msg.contains(v.as_str())), "{what}: message does not give the value {value}: {msg}");
+    assert!(msg.len() < 400, "{what}: {} characters: {msg}", msg.len());
     let states_rule = ["must be", "need", ">=", "<"].iter().any(|r| msg.contains(r));
     assert!(states_rule, "{what}: message does not state the rule: {msg}");
 }
