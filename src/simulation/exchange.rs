@@ -322,14 +322,19 @@ impl Exchange {
         super::Locals::of(&self.pt, self.watched, &self.y)
     }
 
-    /// The outputs; the peak includes the current point.
+    /// The outputs; the peak includes the current point. The mode's
+    /// constraints hold in them exactly (a held J1 at w1 = 0, the deck on
+    /// its supports at rest), whatever rounding the importer's solver left
+    /// in the states (CVode: |w1| up to 3e-15 while held).
     pub fn outputs(&self) -> Outputs {
         let (mut peak, mut peak_time) = (self.peak, self.peak_time);
         let v = (self.pt.shaft.k * self.y[THETA]).abs();
         if v > peak {
             (peak, peak_time) = (v, self.t);
         }
-        Outputs::of(&self.pt, &self.y, peak, peak_time)
+        let mut y = self.y;
+        self.pt.hold_invariants(&mut y);
+        Outputs::of(&self.pt, &y, peak, peak_time)
     }
 
     fn fold_peak(&mut self) {

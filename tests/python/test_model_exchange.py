@@ -102,6 +102,11 @@ def test_model_exchange_equals_co_simulation(unzipdir, case):
         a, b = me[name][-1], cs[name][-1]
         assert abs(a - b) <= 1e-6 * max(1.0, abs(b)), (name, a, b)
     assert me["brakeHeld"][-1] == cs["brakeHeld"][-1] and me["onSupports"][-1] == cs["onSupports"][-1]
+    # The modes' constraints hold exactly in the outputs of both: a held J1
+    # is at rest, the deck on its supports is at rest at phi2 = 0.
+    for r in (me, cs):
+        held, on = r["brakeHeld"].astype(bool), r["onSupports"].astype(bool)
+        assert np.all(r["w1"][held] == 0.0) and np.all(r["w2"][on] == 0.0) and np.all(r["phi2"][on] == 0.0)
     me_events, cs_events = events(me_log), events(cs_log)
     assert [k for k, _ in me_events] == [k for k, _ in cs_events], (me_events, cs_events)
     for (kind, a), (_, b) in zip(me_events, cs_events):
