@@ -10,6 +10,7 @@
 //! - [`simulation`]: drives the model with the solver (its engine), locates
 //!   events, tracks the exact peak, snapshots and (de)serialises the run.
 //! - [`rules`]: the design-code formulas (NEN 6786 and the damped rules).
+//! - `num`: how a number shows in a message, for every layer.
 //! - `fmi`: the FMI core, whatever the version: instance life cycle, the
 //!   phases, variable access through one value type, logging, FMU states.
 //! - `fmi2`, `fmi3`: the two faces, thin C exports over that core, with the

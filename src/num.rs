@@ -21,7 +21,7 @@ impl std::fmt::Display for Num {
     }
 }
 
-/// A derived value shown for orientation, to `.1` decimals while that
+/// A derived value shown for orientation, to `self.1` decimals while that
 /// keeps two significant digits and the number short, else in exponent
 /// form (2 sb = 2e-300 would show as 0.00).
 #[derive(Clone, Copy, Debug)]

@@ -30,7 +30,7 @@ impl Calculated {
     }
 
     /// Those of valid parameters `p`, refused where one overflows (data
-    /// each finite, such as `M1 = 1e200`, can square beyond f64): an `inf`
+    /// each finite, such as `c = 1e308`, can take zeta beyond f64): an `inf`
     /// read back with an OK status would be nonsense, and a run from such
     /// data fails at its first step. Named as the description names it.
     pub(crate) fn checked(p: &Parameters) -> Result<Calculated, ParamError> {

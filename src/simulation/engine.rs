@@ -955,14 +955,14 @@ mod tests {
         let overloads = |events: &[Event]| events.iter().filter_map(|e| if let Event::MotorOverload { t, how, .. } = e { Some((*t, *how)) } else { None }).collect::<Vec<_>>();
         let mut whole_run = Vec::new();
         let mut run = Run::new(p, 0.0, None, 1e-6, Inputs::default()).unwrap();
-        run.advance(5.0, &mut |e| whole_run.push(e.clone())).unwrap();
+        run.advance(5.0, &mut |e| whole_run.push(*e)).unwrap();
         let all = overloads(&whole_run);
         assert_eq!(all.iter().map(|o| o.1).collect::<Vec<_>>(), [Overload::PullsOut, Overload::DrivenBackwards]);
         let mut stopped_past = [0; 2];
         for budget in 1..400 {
             let mut events = Vec::new();
             let mut run = Run::new(p, 0.0, None, 1e-6, Inputs::default()).unwrap();
-            let Err(SimError::StepBudget { t, .. }) = run.advance_within(5.0, budget, &mut |e| events.push(e.clone())) else {
+            let Err(SimError::StepBudget { t, .. }) = run.advance_within(5.0, budget, &mut |e| events.push(*e)) else {
                 break;
             };
             let committed: Vec<_> = all.iter().copied().filter(|o| o.0 <= t).collect();
