@@ -63,15 +63,34 @@ def enumeration_items(v):
     return {i.name: int(i.value) for i in v.declaredType.items} if v.type == "Enumeration" else {}
 
 
+def shown(value):
+    """A value of the file as the user wrote it (TOML's words, not Python's
+    repr: true, a quoted string, a date), cut short where it is long."""
+    if isinstance(value, bool):
+        text = "true" if value else "false"
+    elif isinstance(value, str):
+        text = '"' + value + '"'
+    elif isinstance(value, (int, float)):
+        text = str(value)
+    elif isinstance(value, list):
+        text = "[" + ", ".join(shown(x) for x in value) + "]"
+    else:
+        text = value.isoformat() if hasattr(value, "isoformat") else str(value)
+    return text if len(text) <= 40 else text[:37] + "..."
+
+
 def convert(where, v, value):
     """The file's value as the FMU's type, or BridgeFileError."""
     if v.type == "Real":
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise BridgeFileError(f"{where}: {v.name} must be a number in {unit(v) or 'units of 1'}, got {value!r}")
-        return float(value)
+            raise BridgeFileError(f"{where}: {v.name} must be a number in {unit(v) or 'units of 1'}, got {shown(value)}")
+        try:
+            return float(value)
+        except OverflowError:
+            raise BridgeFileError(f"{where}: {v.name} = {shown(value)} is beyond any floating-point number") from None
     if v.type == "Boolean":
         if not isinstance(value, bool):
-            raise BridgeFileError(f"{where}: {v.name} must be true or false, got {value!r}")
+            raise BridgeFileError(f"{where}: {v.name} must be true or false, got {shown(value)}")
         return value
     if v.type == "Enumeration":
         items = enumeration_items(v)
@@ -80,10 +99,10 @@ def convert(where, v, value):
         if isinstance(value, int) and not isinstance(value, bool) and value in items.values():
             return value
         choices = ", ".join(f"{n} ({i})" for n, i in items.items())
-        raise BridgeFileError(f"{where}: {v.name} must be one of {choices}, got {value!r}")
+        raise BridgeFileError(f"{where}: {v.name} must be one of {choices}, got {shown(value)}")
     if v.type == "Integer":
         if isinstance(value, bool) or not isinstance(value, int):
-            raise BridgeFileError(f"{where}: {v.name} must be an integer, got {value!r}")
+            raise BridgeFileError(f"{where}: {v.name} must be an integer, got {shown(value)}")
         return value
     return value
 
@@ -97,6 +116,12 @@ def read(path, md):
             table = tomllib.load(f)
     except FileNotFoundError:
         raise BridgeFileError(f"{path}: no such bridge file") from None
+    except IsADirectoryError:
+        raise BridgeFileError(f"{path}: a directory, not a bridge file") from None
+    except OSError as e:
+        raise BridgeFileError(f"{path}: cannot be read ({e.strerror})") from None
+    except UnicodeDecodeError as e:
+        raise BridgeFileError(f"{where}: not UTF-8 text (byte {e.start}); TOML files are UTF-8") from None
     except tomllib.TOMLDecodeError as e:
         # tomllib's message ends with "(at line L, column C)".
         raise BridgeFileError(f"{where}: TOML syntax error: {e}") from None
@@ -108,7 +133,9 @@ def read(path, md):
             raise BridgeFileError(f"{where}: {name} cannot be set in a bridge file: {SET_BY_THE_JOB[name]}")
         if name not in known:
             if name in everything:
-                raise BridgeFileError(f"{where}: {name} is an {everything[name].causality} of the FMU, "
+                causality = everything[name].causality
+                article = "an" if causality[0] in "aeiou" else "a"
+                raise BridgeFileError(f"{where}: {name} is {article} {causality} of the FMU, "
                                       f"not a parameter: a bridge file gives parameters only")
             close = difflib.get_close_matches(name, [n for n in known if n not in SET_BY_THE_JOB], n=1, cutoff=0.0)
             hint = f"; did you mean {close[0]}?" if close else ""

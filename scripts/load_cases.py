@@ -15,6 +15,7 @@ Usage: python scripts/load_cases.py [--bridge FILE] [--fmu PATH] [--out DIR] [--
 
 import argparse
 import csv
+import math
 import os
 import re
 import shutil
@@ -39,6 +40,16 @@ SIGNALS = ["springTorque", "shaftTorque", "motorTorque", "brakeTorque", "w1", "w
 CALCULATED = ["epsilon", "omega", "zeta", "motor.wSync", "rule.omega", "rule.zeta", "rule.PhiZeta",
               "rule.nen", "rule.damped"]
 LOAD_CASES = {1: "1 opening from closed", 2: "2 accelerating / decelerating", 3: "3 braking at full speed"}
+# The same load cases run in the closing direction (direction = 2).
+LOAD_CASES_CLOSING = {1: "1 closing from open", 2: "2 accelerating / decelerating, closing",
+                      3: "3 braking at full speed, closing"}
+# The longest run the job takes: its samples (every 5 ms) are kept in memory
+# for the figures, an hour's worth is 720 000 of them.
+MAX_STOP_TIME = 3600.0
+# The file in a bridge's own output directory that marks it as one, so that
+# a bridge file named like another output (bench_sweep.toml) never replaces it.
+BRIDGE_MARK = ".bridge-report"
+
 
 
 @dataclass
@@ -52,10 +63,12 @@ class Variant:
     calculated: dict = field(default_factory=dict)
     rules: dict = field(default_factory=dict)   # rule.nen and rule.damped this row is compared with
     overloads: list = field(default_factory=list)  # the FMU's logEvents lines of an overloaded motor
+    idle_brake: list = field(default_factory=list)  # its line of a brake that never acts (README, Interpretations 6)
 
     @property
     def load_case_label(self):
-        return LOAD_CASES[self.load_case]
+        closing = self.start_values.get("direction") == 2
+        return (LOAD_CASES_CLOSING if closing else LOAD_CASES)[self.load_case]
 
 
 def decelerating(m1max, m2):
@@ -122,10 +135,18 @@ def bridge_variants(given, p):
 # The FMU's logEvents lines of a squirrel-cage motor that leaves the stable
 # part of its curve (README, Interpretations 12): at most one of each a run.
 OVERLOAD = re.compile(r"motor (pulls out|overhauled|driven backwards) at t = ")
+# Its emergency-stop line when the smoothed brake, above its pulse's window,
+# gives no torque and nothing slows J1 (Interpretations 6).
+IDLE_BRAKE = re.compile(r"emergency stop at t = .*: the brake acts only once the speed falls below that edge")
 
 
 class Refused(Exception):
-    """The FMU refused a run; the message is the FMU's own, from its logger."""
+    """The FMU refused a run, or stopped it short (`stopped`); the message is
+    the FMU's own, from its logger."""
+
+    def __init__(self, message, stopped=False):
+        super().__init__(message)
+        self.stopped = stopped
 
 
 def simulate(unzipdir, md, variant, stop_time, output_interval):
@@ -134,7 +155,7 @@ def simulate(unzipdir, md, variant, stop_time, output_interval):
     logEvents lines of an overloaded motor (docs/model.md §3)."""
     calculated = {}
     errors = []
-    overloads = []
+    overloads, idle_brake = [], []
     vrs = {v.name: v.valueReference for v in md.modelVariables}
 
     def grab_calculated(t, recorder):
@@ -145,10 +166,12 @@ def simulate(unzipdir, md, variant, stop_time, output_interval):
 
     def logger(component, instance, status, category, message):
         text = message.decode("utf-8", "replace")
-        if status >= 3:  # fmi2Error, fmi2Fatal
+        if status >= 2:  # fmi2Discard, fmi2Error, fmi2Fatal: why a run stopped
             errors.append(text)
         elif category == b"logEvents" and OVERLOAD.match(text):
             overloads.append(text)
+        elif category == b"logEvents" and IDLE_BRAKE.match(text):
+            idle_brake.append(text)
 
     try:
         # debug_logging switches the FMU's logEvents on (a few lines a run).
@@ -157,7 +180,13 @@ def simulate(unzipdir, md, variant, stop_time, output_interval):
                               debug_logging=True, output=SIGNALS, step_finished=grab_calculated, validate=False)
     except FMICallException as e:
         raise Refused(errors[0] if errors else str(e)) from None
-    return result, calculated, overloads
+    # FMPy ends a run quietly where a step is discarded: a run that did not
+    # reach its end is no result.
+    reached = float(result["time"][-1]) if len(result) else 0.0
+    if errors or not calculated or reached < stop_time * (1 - 1e-9):
+        why = errors[-1] if errors else "no step was taken"
+        raise Refused(f"the run stopped at t = {reached:g} s of {stop_time:g} s: {why}", stopped=True)
+    return result, calculated, overloads, idle_brake
 
 
 def dynamic_reduction(peak, ref_peak, m2):
@@ -189,7 +218,8 @@ def table_rows(vs, m2):
             "damped rule [N.m]": rules["rule.damped"],
             "NEN 6786 exceeds peak by": excess(rules["rule.nen"], peak),
             "damped rule exceeds peak by": excess(rules["rule.damped"], peak),
-            "reduction of dynamic part": dynamic_reduction(peak, ref_peak, m2),
+            # A brake that never acts removes nothing: no reduction to show.
+            "reduction of dynamic part": None if v.idle_brake else dynamic_reduction(peak, ref_peak, m2),
             "compared with": v.reference,
         })
     return rows
@@ -201,6 +231,9 @@ def run(fmu=DEFAULT_FMU, out=DEFAULT_OUT, stop_time=10.0, output_interval=0.005,
     paper's data. Raises BridgeFileError for bad input before anything is
     written. Returns the table rows and the variants."""
     fmu = os.path.abspath(fmu)
+    if not (math.isfinite(stop_time) and 0 < stop_time <= MAX_STOP_TIME):
+        raise BridgeFileError(f"--stop-time {stop_time:g} must be > 0 and at most {MAX_STOP_TIME:g} s "
+                              f"(the job keeps every 5 ms sample for its figures)")
     if not os.path.exists(fmu):
         raise SystemExit(f"no FMU at {fmu}: build it with `cargo build -p packaging --release`")
     md = read_model_description(fmu)
@@ -209,6 +242,9 @@ def run(fmu=DEFAULT_FMU, out=DEFAULT_OUT, stop_time=10.0, output_interval=0.005,
     vs = bridge_variants(given, p) if bridge else paper_variants(p)
     if bridge:
         out = os.path.join(out, os.path.splitext(os.path.basename(bridge))[0])
+        if os.path.lexists(out) and not os.path.exists(os.path.join(out, BRIDGE_MARK)):
+            raise BridgeFileError(f"{os.path.relpath(out)} exists and is not a bridge file's report: "
+                                  f"rename the bridge file, or move that {'directory' if os.path.isdir(out) else 'file'} away")
 
     unzipdir = extract(fmu, tempfile.mkdtemp(prefix="bridge_fmu_"))
     t_all = time.perf_counter()
@@ -216,10 +252,11 @@ def run(fmu=DEFAULT_FMU, out=DEFAULT_OUT, stop_time=10.0, output_interval=0.005,
         for i, v in enumerate(vs, 1):
             t0 = time.perf_counter()
             try:
-                v.result, v.calculated, v.overloads = simulate(unzipdir, md, v, stop_time, output_interval)
+                v.result, v.calculated, v.overloads, v.idle_brake = simulate(unzipdir, md, v, stop_time, output_interval)
             except Refused as e:
                 where = os.path.basename(bridge) if bridge else "the default data"
-                raise BridgeFileError(f"{where}: the FMU refuses the data ({v.load_case_label}, {v.name}): {e}") from None
+                what = "no result" if e.stopped else "the FMU refuses the data"
+                raise BridgeFileError(f"{where}: {what} ({v.load_case_label}, {v.name}): {e}") from None
             log(f"[{i:2d}/{len(vs)}] {v.load_case_label:29s} {v.name:42s} peak "
                 f"{v.result['peakSpringTorque'][-1]:7.3f} N.m  ({1e3 * (time.perf_counter() - t0):5.1f} ms)")
     finally:
@@ -232,7 +269,7 @@ def run(fmu=DEFAULT_FMU, out=DEFAULT_OUT, stop_time=10.0, output_interval=0.005,
     rows = table_rows(vs, p["M2"])
     log("")
     log(format_table(rows))
-    notes = [f"note: load case {v.load_case_label}, {v.name}: {line}" for v in vs for line in v.overloads]
+    notes = [f"note: load case {v.load_case_label}, {v.name}: {line}" for v in vs for line in v.overloads + v.idle_brake]
     if notes:
         log("")
         for line in notes:
@@ -264,6 +301,10 @@ def write_outputs(out, rows, vs, md, p, given, bridge, stop_time, plots, whole_d
             figures = fig.make_plots(vs, p, stage, stop_time)
         report.write(os.path.join(stage, "report.html"), rows, vs, md, p, given, bridge, figures, stop_time)
         names = sorted(os.listdir(stage))
+        if whole_dir:
+            with open(os.path.join(stage, BRIDGE_MARK), "w") as f:
+                f.write("This directory is a bridge file's report (scripts/load_cases.py --bridge): "
+                        "the next run of that file replaces it as a whole.\n")
         if whole_dir:
             old = None
             if os.path.exists(out):

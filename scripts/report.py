@@ -122,12 +122,13 @@ def results_tables(rows):
         for r in (r for r in rows if r["load case"] == case):
             peak = r["peak spring torque [N.m]"]
             nen, damped = r["NEN 6786 [N.m]"], r["damped rule [N.m]"]
-            flag = lambda rule: "" if rule >= peak else " class=warn"
+            # One class attribute per cell: a second one is dropped by HTML parsers.
+            cls = lambda rule: "n" if rule >= peak else "'n warn'"
             red = r["reduction of dynamic part"]
             body.append(
                 f"<tr><td>{esc(r['variant'])}</td><td class=n>{peak:.3f}</td><td class=n>{r['time of peak [s]']:.3f}</td>"
-                f"<td class=n>{nen:.3f}</td><td class=n{flag(nen)}>{nen - peak:+.3f} ({pct(r['NEN 6786 exceeds peak by'])})</td>"
-                f"<td class=n>{damped:.3f}</td><td class=n{flag(damped)}>{damped - peak:+.3f} ({pct(r['damped rule exceeds peak by'])})</td>"
+                f"<td class=n>{nen:.3f}</td><td class={cls(nen)}>{nen - peak:+.3f} ({pct(r['NEN 6786 exceeds peak by'])})</td>"
+                f"<td class=n>{damped:.3f}</td><td class={cls(damped)}>{damped - peak:+.3f} ({pct(r['damped rule exceeds peak by'])})</td>"
                 f"<td class=n>{'' if red is None else f'{100 * red:.1f} %'}</td><td>{esc(r['compared with'])}</td></tr>")
         out.append(f"<h3>Load case {esc(case)}</h3><table><tr><th>variant</th><th>peak |Mk| [N.m]</th>"
                    "<th>at t [s]</th><th>NEN 6786 [N.m]</th><th>NEN − peak [N.m]</th><th>damped rule [N.m]</th>"
@@ -138,11 +139,15 @@ def results_tables(rows):
 
 def overload_warnings(vs):
     """A paragraph per line of an overloaded squirrel-cage motor (the FMU's
-    own logEvents line): that run's peak is not that of the designed operation."""
+    own logEvents line): that run's peak is not that of the designed
+    operation; and per line of a brake that never acts."""
     return "".join(
         f"<p class=warn>Load case {esc(v.load_case_label)}, {esc(v.name)}: {esc(line)}. The drive is overloaded here "
         "(or a swing took the motor out of the stable part of its curve): this run's peak is not that of the "
-        "drive's designed operation.</p>" for v in vs for line in v.overloads)
+        "drive's designed operation.</p>" for v in vs for line in v.overloads) + "".join(
+        f"<p class=warn>Load case {esc(v.load_case_label)}, {esc(v.name)}: {esc(line)}. The brake gives no torque "
+        "in this run and the bridge runs on: its peak is no braking peak, and it shows no reduction.</p>"
+        for v in vs for line in v.idle_brake)
 
 
 def notes(rows, p):

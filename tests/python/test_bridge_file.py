@@ -105,8 +105,8 @@ def test_bridge_rules_are_table_2_for_the_files_data(mybridge):
 
 def test_bridge_outputs_go_to_out_stem(mybridge):
     rows, _, out = mybridge
-    assert sorted(os.listdir(out)) == ["characteristics.png", "loadcase1.png", "loadcase2.png", "loadcase3.png",
-                                       "peaks.csv", "report.html"]
+    assert sorted(os.listdir(out)) == [".bridge-report", "characteristics.png", "loadcase1.png", "loadcase2.png",
+                                       "loadcase3.png", "peaks.csv", "report.html"]
     assert not [n for n in os.listdir(out.parent) if n != "mybridge"], "no staging directory left behind"
     with open(out / "peaks.csv") as f:
         got = list(csv.DictReader(f))
@@ -255,3 +255,101 @@ def test_a_failed_run_keeps_the_previous_result(tmp_path):
     assert proc.returncode == 2
     assert sorted(os.listdir(out / "mybridge")) == before
     assert os.listdir(out) == ["mybridge"]
+
+
+def test_files_that_are_no_toml_text_give_one_line(tmp_path):
+    (tmp_path / "adir.toml").mkdir()
+    proc = subprocess.run([sys.executable, SCRIPT, "--bridge", str(tmp_path / "adir.toml"), "--out",
+                           str(tmp_path / "out")], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 2 and "a directory, not a bridge file" in proc.stderr, proc.stderr
+    (tmp_path / "latin1.toml").write_bytes("# br\xfccke\nJ1 = 0.2\n".encode("latin-1"))
+    proc = subprocess.run([sys.executable, SCRIPT, "--bridge", str(tmp_path / "latin1.toml"), "--out",
+                           str(tmp_path / "out")], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 2 and "not UTF-8 text" in proc.stderr, proc.stderr
+    line = bad(tmp_path, "J1 = 1" + "0" * 400 + "\n")
+    assert "J1 = 1000" in line and "beyond any floating-point number" in line and len(line) < 200, line
+    assert "got true" in bad(tmp_path, "J1 = true\n")
+    assert "springTorque is an output" in bad(tmp_path, "springTorque = 3.0\n")
+    assert "epsilon is a calculatedParameter" in bad(tmp_path, "epsilon = 3.0\n")
+
+
+def test_a_run_the_fmu_cannot_finish_is_no_result(tmp_path):
+    """M1 = 1e200 is valid data, but the motion overflows at once: the FMU
+    discards the first step, and the job says so instead of reporting the
+    run's first sample as its peak. A stop time out of range is refused."""
+    line = bad(tmp_path, "M1 = 1e200\n")
+    assert "no result (1 opening from closed, constant torque 1e+200 N.m)" in line, line
+    assert "the run stopped at t = 0 s of 1 s: " in line and "NaN or infinite" in line, line
+    for stop in ("0", "-1", "nan", "1e7"):
+        proc, out = job(tmp_path, MYBRIDGE, stop=stop)
+        assert proc.returncode == 2 and f"--stop-time {float(stop):g} must be > 0" in proc.stderr, proc.stderr
+
+
+def test_a_bridge_file_never_replaces_an_output_that_is_not_its_report(tmp_path):
+    """The report goes to out/<stem>/, replaced as a whole by the next run of
+    that file; a file named after another output (out/bench_sweep/ of the
+    benchmarks, out/peaks.csv of the main job) is refused and that kept."""
+    out = tmp_path / "out"
+    (out / "bench_sweep").mkdir(parents=True)
+    (out / "bench_sweep" / "results.json").write_text("{}")
+    (out / "peaks.csv").write_text("load case\n")
+    for name in ("bench_sweep.toml", "peaks.csv.toml"):
+        proc, _ = job(tmp_path, MYBRIDGE, name=name, stop=1.0)
+        assert proc.returncode == 2 and "is not a bridge file's report" in proc.stderr, proc.stderr
+    assert (out / "bench_sweep" / "results.json").read_text() == "{}"
+    assert (out / "peaks.csv").read_text() == "load case\n"
+    proc, _ = job(tmp_path, MYBRIDGE, stop=1.0)
+    assert proc.returncode == 0, proc.stderr
+    proc, _ = job(tmp_path, MYBRIDGE, stop=1.0)
+    assert proc.returncode == 0, "its own report is replaced: " + proc.stderr
+
+
+def test_a_brake_that_never_acts_is_flagged_and_shows_no_reduction(tmp_path):
+    """Closing under the deck's weight, the smoothed brake gives no torque at
+    full speed and nothing slows J1 (README, Interpretations 6): the job
+    prints the FMU's line as a note, the report shows it in red, and the row
+    shows no reduction of the dynamic part instead of 100 %."""
+    proc, out = job(tmp_path, 'direction = "closing"\ndrive = 2\n', stop=3.0)
+    assert proc.returncode == 0, proc.stderr
+    notes = [line for line in proc.stdout.splitlines() if line.startswith("note: ")]
+    assert len(notes) == 1 and notes[0].startswith("note: load case 3 braking at full speed, closing, smoothed brake"), notes
+    assert "and may never" in notes[0], notes
+    with open(out / "mybridge" / "peaks.csv") as f:
+        rows = {r["variant"]: r for r in csv.DictReader(f)}
+    smoothed = rows["smoothed brake c1 = 1, c2 = 1"]
+    assert smoothed["load case"] == "3 braking at full speed, closing" and smoothed["reduction of dynamic part"] == ""
+    page = open(out / "mybridge" / "report.html", encoding="utf-8").read()
+    assert any("The brake gives no torque in this run" in w for w in re.findall(r"<p class=warn>(.*?)</p>", page))
+
+
+def test_a_rule_below_the_peak_is_red_in_the_report(tmp_path):
+    """The margin cell of a rule that does not cover the peak carries the
+    warn class (one class attribute: a second one is dropped by parsers)."""
+    from html.parser import HTMLParser
+    text = 'drive = 3\nc = 0.08\nM2 = 6.0\nw0 = 5.0\npreloaded = false\n[motor]\nb1 = -4.5\nb0 = 3.0\n' \
+           '[brake]\nlaw = "constant"\nMmax = 15.0\nMhold = 18\n'
+    proc, out = job(tmp_path, text, stop=10.0)
+    assert proc.returncode == 0, proc.stderr
+
+    class Cells(HTMLParser):
+        def __init__(self):
+            super().__init__()
+            self.cells, self.cls = [], None
+
+        def handle_starttag(self, tag, attrs):
+            if tag == "td":
+                classes = [v for k, v in attrs if k == "class"]
+                assert len(classes) <= 1, f"a browser keeps the first of {classes}"
+                self.cls = classes[0] if classes else ""
+
+        def handle_data(self, data):
+            if self.cls is not None:
+                self.cells.append((self.cls, data))
+                self.cls = None
+
+    parser = Cells()
+    parser.feed(open(out / "mybridge" / "report.html", encoding="utf-8").read())
+    margins = [(cls, d) for cls, d in parser.cells if re.match(r"[+-]\d+\.\d+ \(", d)]
+    assert margins and any(d.startswith("-") for _, d in margins), margins
+    for cls, d in margins:
+        assert ("warn" in cls.split()) == d.startswith("-"), (cls, d)
