@@ -19,12 +19,15 @@ import argparse
 import hashlib
 import json
 import logging
+import math
 import os
 import resource
 import signal
 import sys
 import threading
 import time
+
+import pandas as pd
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
@@ -69,6 +72,11 @@ def parse(argv):
         p.error("--plot needs --output")
     if (a.batch_size is not None and a.batch_size < 1) or a.workers < 1:
         p.error("--batch-size and --workers must be >= 1")
+    for name, x in (("--stop-time", a.stop_time), ("--tolerance", a.tolerance)):
+        if x is not None and not (math.isfinite(x) and x > 0):
+            p.error(f"{name} must be a finite number > 0 (got {x:g})")
+    if a.input and a.output and os.path.abspath(a.input) == os.path.abspath(a.output):
+        p.error("--output is the --input file: the results would overwrite the rows")
     return a
 
 
@@ -78,8 +86,11 @@ class Source:
     def __init__(self, args):
         if args.spec:
             from bridge_sweep.spec import Spec
-            with open(args.spec, encoding="utf-8") as f:
-                self.text = f.read()
+            try:
+                with open(args.spec, encoding="utf-8") as f:
+                    self.text = f.read()
+            except (OSError, UnicodeDecodeError) as e:
+                raise SystemExit(f"sweep: cannot read the spec {args.spec}: {getattr(e, 'strerror', None) or e}")
             self.spec = Spec(self.text, args.spec)
             self.columns, self.rows = self.spec.names, len(self.spec)
             self.fingerprint = store.fingerprint_text(self.text)
@@ -88,7 +99,10 @@ class Source:
             store.file_format(args.input, "input")
             if not os.path.isfile(args.input):
                 raise SystemExit(f"sweep: no input file {args.input}")
-            self.columns, self.rows = store.columns_of(args.input), store.count_rows(args.input)
+            try:
+                self.columns, self.rows = store.columns_of(args.input), store.count_rows(args.input)
+            except pd.errors.EmptyDataError:
+                raise SystemExit(f"sweep: {args.input} is empty: it needs a header of variable names") from None
             self.fingerprint = store.fingerprint_file(args.input)
 
     def chunks(self, size):
@@ -210,6 +224,8 @@ def run(args):
     iface = Interface(fmu)
     source = Source(args)
     iface.check_columns(source.columns)  # before anything runs
+    if source.spec is not None:
+        source.spec.check_kinds(lambda name: iface.settable[name].kind)
     stats = {"rows": source.rows, "ran": 0}
     if args.write_rows:
         store.write_frames(source.chunks(args.batch_size or 10_000), args.write_rows)

@@ -29,13 +29,52 @@ from scipy import stats
 from scipy.stats import qmc
 
 METHODS = ("grid", "lhs", "sobol")
+SAMPLE_KEYS = ("method", "n", "seed")
+RANGE_KEYS = ("distribution", "low", "high", "mean", "std", "num")
+# The most points of the ranges a spec may ask for: they are held in memory
+# as one array while the rows are made.
+MAX_POINTS = 10_000_000
 
 
 class SpecError(SystemExit):
     pass
 
 
+def _is_number(x):
+    return isinstance(x, (int, float)) and not isinstance(x, bool)
+
+
+def _unknown(source, where, keys, allowed):
+    """SpecError naming the first key of `keys` not in `allowed`, with the closest allowed one."""
+    import difflib
+    for k in keys:
+        if k not in allowed:
+            close = difflib.get_close_matches(k, allowed, n=1)
+            hint = f"; did you mean {close[0]}?" if close else f" (known: {', '.join(allowed)})"
+            raise SpecError(f"{source}: {where}: unknown key '{k}'{hint}")
+
+
+def _parameters(source, table, prefix=""):
+    """{name: value} with dotted names: `brake.law = [1, 2]` (a table brake
+    holding law) is the parameter brake.law; a table with range keys
+    (low, high, ...) is a range."""
+    flat = {}
+    for key, value in table.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, dict) and value and not any(k in RANGE_KEYS for k in value):
+            flat.update(_parameters(source, value, name + "."))
+        else:
+            flat[name] = value
+    return flat
+
+
 def _distribution(name, r):
+    _unknown("spec", name, list(r), RANGE_KEYS)
+    for k in ("low", "high", "mean", "std"):
+        if k in r and not (_is_number(r[k]) and math.isfinite(r[k])):
+            raise SpecError(f"spec: {name}: {k} must be a finite number (got {r[k]!r})")
+    if "num" in r and not (isinstance(r["num"], int) and not isinstance(r["num"], bool) and 1 <= r["num"] <= MAX_POINTS):
+        raise SpecError(f"spec: {name}: num must be an integer in [1, {MAX_POINTS:,}] (got {r['num']!r})")
     d = r.get("distribution", "uniform")
     need = {"uniform": ("low", "high"), "loguniform": ("low", "high"), "normal": ("mean", "std")}
     if d not in need:
@@ -54,6 +93,8 @@ def _distribution(name, r):
     mean, std = float(r["mean"]), float(r["std"])
     if not std > 0:
         raise SpecError(f"spec: {name}: std must be > 0")
+    if "low" in r and "high" in r and not r["high"] > r["low"]:
+        raise SpecError(f"spec: {name}: high must be > low")
     lo, hi = (r.get("low", -math.inf) - mean) / std, (r.get("high", math.inf) - mean) / std
     return d, stats.truncnorm(lo, hi, loc=mean, scale=std)
 
@@ -64,13 +105,24 @@ class Spec:
             doc = tomllib.loads(text)
         except tomllib.TOMLDecodeError as e:
             raise SpecError(f"{source}: {e}")
+        _unknown(source, "the spec", list(doc), ("sample", "parameters"))
         sample = doc.get("sample", {})
+        if not isinstance(sample, dict):
+            raise SpecError(f"{source}: sample must be a table ([sample] with {', '.join(SAMPLE_KEYS)})")
+        _unknown(source, "[sample]", list(sample), SAMPLE_KEYS)
         self.method = sample.get("method", "grid")
         if self.method not in METHODS:
-            raise SpecError(f"{source}: sample.method must be one of {', '.join(METHODS)} (got '{self.method}')")
+            raise SpecError(f"{source}: sample.method must be one of {', '.join(METHODS)} (got {self.method!r})")
         self.seed = sample.get("seed")
+        if self.seed is not None and not (isinstance(self.seed, int) and not isinstance(self.seed, bool) and self.seed >= 0):
+            raise SpecError(f"{source}: sample.seed must be an integer >= 0 (got {self.seed!r})")
         self.n = sample.get("n")
+        if self.n is not None and not (isinstance(self.n, int) and not isinstance(self.n, bool) and 1 <= self.n <= MAX_POINTS):
+            raise SpecError(f"{source}: sample.n must be an integer in [1, {MAX_POINTS:,}] (got {self.n!r})")
         params = doc.get("parameters", {})
+        if not isinstance(params, dict):
+            raise SpecError(f"{source}: parameters must be a table ([parameters] with one line per variable)")
+        params = _parameters(source, params)
         if not params:
             raise SpecError(f"{source}: no [parameters]")
         self.names = list(params)
@@ -79,16 +131,37 @@ class Spec:
             if isinstance(r, list):
                 if not r:
                     raise SpecError(f"{source}: {name}: an empty list")
+                kinds = {"a Boolean" if isinstance(x, bool) else "a number" if _is_number(x) else
+                         "a name" if isinstance(x, str) else "other" for x in r}
+                if "other" in kinds or len(kinds) > 1:
+                    raise SpecError(f"{source}: {name}: a list of numbers, of true/false or of item names, "
+                                    f"not a mix (got {r!r})")
                 self.lists[name] = r
             elif isinstance(r, dict):
                 self.ranges[name] = (r, *_distribution(name, r))
                 if self.method == "grid" and not (isinstance(r.get("num"), int) and r["num"] >= 1):
                     raise SpecError(f"{source}: {name}: a range in a grid needs num (points, >= 1)")
-            else:
+            elif isinstance(r, (bool, int, float, str)):
                 self.constants[name] = r
+            else:
+                raise SpecError(f"{source}: {name}: a number, true/false, an item name, a list or a range "
+                                f"(got {r!r})")
+        if self.method == "grid" and self.ranges and math.prod(r["num"] for r, _, _ in self.ranges.values()) > MAX_POINTS:
+            raise SpecError(f"{source}: the grid's ranges give more than {MAX_POINTS:,} points")
         if self.ranges and self.method != "grid":
             if not (isinstance(self.n, int) and self.n >= 1):
                 raise SpecError(f"{source}: sample.n (>= 1) is needed for method = '{self.method}'")
+
+    def check_kinds(self, kind_of):
+        """Against the FMU's variables (`kind_of(name)`: "Real", "Integer"
+        or "Boolean"): a range only for a Real, true/false only for a
+        Boolean, before any row is made."""
+        for name in self.ranges:
+            if kind_of(name) != "Real":
+                raise SpecError(f"spec: {name} is not a real variable: give its values as a list, not a range")
+        for name, values in [*self.lists.items(), *((n, [v]) for n, v in self.constants.items())]:
+            if kind_of(name) != "Boolean" and any(isinstance(x, bool) for x in values):
+                raise SpecError(f"spec: {name} takes numbers or item names, not true/false (got {values!r})")
 
     @classmethod
     def load(cls, path):

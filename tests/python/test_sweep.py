@@ -228,6 +228,29 @@ def test_unknown_column_is_refused_before_anything_runs(tmp_path):
     assert not os.path.exists(tmp_path / "out.csv.parts") and not os.path.exists(tmp_path / "out.csv")
 
 
+def test_bad_settings_and_inputs_are_refused_before_anything_runs(tmp_path):
+    """Found by an exploratory test: each ran every row in vain, overwrote the
+    input, or gave a traceback."""
+    (tmp_path / "in.csv").write_text("J1,c\n0.2,0.05\n")
+    for args, words in [(["--stop-time", "0"], "--stop-time must be a finite number > 0"),
+                        (["--stop-time", "nan"], "--stop-time must be"),
+                        (["--tolerance", "-1"], "--tolerance must be")]:
+        p = sweep("--input", tmp_path / "in.csv", "--output", tmp_path / "out.csv", *args, check=False)
+        assert p.returncode != 0 and words in p.stderr, p.stderr
+    p = sweep("--input", tmp_path / "in.csv", "--output", tmp_path / "in.csv", check=False)
+    assert p.returncode != 0 and "would overwrite the rows" in p.stderr, p.stderr
+    assert (tmp_path / "in.csv").read_text() == "J1,c\n0.2,0.05\n"
+    (tmp_path / "empty.csv").write_text("")
+    p = sweep("--input", tmp_path / "empty.csv", "--output", tmp_path / "out.csv", check=False)
+    assert p.returncode != 0 and "is empty" in p.stderr and "Traceback" not in p.stderr, p.stderr
+    (tmp_path / "spec.toml").write_text("[parameters]\nloadCase = { low = 1, high = 3, num = 3 }\n")
+    p = sweep("--spec", tmp_path / "spec.toml", "--output", tmp_path / "out.csv", check=False)
+    assert p.returncode != 0 and "loadCase is not a real variable" in p.stderr, p.stderr
+    p = sweep("--spec", tmp_path / "missing.toml", "--output", tmp_path / "out.csv", check=False)
+    assert p.returncode != 0 and "cannot read the spec" in p.stderr and "Traceback" not in p.stderr, p.stderr
+    assert not os.path.exists(tmp_path / "out.csv.parts") and not os.path.exists(tmp_path / "out.csv")
+
+
 def test_interrupt_kill_and_resume_run_every_row_once(tmp_path):
     n, size = 120, 5
     pd.DataFrame({"id": range(n), "c": np.linspace(0.02, 0.1, n)}).to_csv(tmp_path / "in.csv", index=False)

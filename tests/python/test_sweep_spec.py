@@ -107,7 +107,42 @@ c = {{ low = 0.02, high = 0.1 }}
     ("[parameters]\nk = { distribution = 'beta', low = 0, high = 1, num = 2 }", "unknown distribution"),
     ("[parameters]\nk = []", "empty list"),
     ("[parameters", "spec"),
+    # Found by an exploratory test: each was a traceback or ran every row in vain.
+    ("sample = 3\n[parameters]\nk = [1]", "sample must be a table"),
+    ("parameters = 3", "parameters must be a table"),
+    ("[sample]\nmethod = 'lhs'\nn = 4\nseed = 'abc'\n[parameters]\nk = { low = 2.0, high = 3.0 }", "sample.seed"),
+    ("[sample]\nmethod = 'lhs'\nn = 1000000000000\n[parameters]\nk = { low = 2.0, high = 3.0 }", "sample.n"),
+    ("[sample]\nmetod = 'lhs'\n[parameters]\nk = [1]", "unknown key 'metod'; did you mean method"),
+    ("[parameters]\nc = { low = '0.02', high = 0.1, num = 2 }", "low must be a finite number"),
+    ("[parameters]\nc = { low = 0.02, high = inf, num = 2 }", "high must be a finite number"),
+    ("[parameters]\nM2 = { distribution = 'normal', mean = nan, std = 0.3, num = 2 }", "mean must be a finite"),
+    ("[parameters]\nM2 = { distribution = 'normal', mean = 7.0, std = 'x', num = 2 }", "std must be a finite"),
+    ("[parameters]\nM2 = { distribution = 'normal', mean = 7.0, std = 0.3, low = 9.0, high = 8.0, num = 2 }",
+     "high must be > low"),
+    ("[parameters]\nk = { low = 2.0, hihg = 3.0, num = 2 }", "unknown key 'hihg'; did you mean high"),
+    ("[parameters]\nJ1 = [0.1, 'abc', true]", "not a mix"),
+    ("[parameters]\nk = { low = 2.0, high = 3.0, num = 100000 }\nc = { low = 0.1, high = 0.2, num = 1000 }",
+     "more than 10,000,000 points"),
 ])
 def test_malformed_specs_are_refused_with_the_reason(text, words):
     with pytest.raises(SpecError, match=words):
         Spec(text)
+
+
+def test_dotted_names_are_the_fmus_dotted_variables():
+    """`brake.law = [1, 2]` is TOML for a table brake holding law: the
+    parameter brake.law, as in a bridge file; a table of range keys stays a
+    range."""
+    spec = Spec("[parameters]\nbrake.law = [1, 2]\nbrake.c1 = { low = 0.5, high = 2.0, num = 3 }\n"
+                "'motor.b1' = -3.0\n")
+    assert spec.names == ["brake.law", "brake.c1", "motor.b1"]
+    assert len(spec) == 6 and spec.constants == {"motor.b1": -3.0}
+
+
+def test_ranges_and_booleans_must_fit_the_variables_kind():
+    kind = {"loadCase": "Integer", "J1": "Real", "preloaded": "Boolean"}.get
+    with pytest.raises(SpecError, match="loadCase is not a real variable"):
+        Spec("[parameters]\nloadCase = { low = 1, high = 3, num = 3 }").check_kinds(kind)
+    with pytest.raises(SpecError, match="J1 takes numbers"):
+        Spec("[parameters]\nJ1 = [true, false]").check_kinds(kind)
+    Spec("[parameters]\npreloaded = [true, false]\nJ1 = [0.1, 0.2]\nloadCase = [1, 3]").check_kinds(kind)
