@@ -151,3 +151,15 @@ def read(path, md):
 def effective(given, md):
     """Every parameter's value for this bridge: the file's, or the FMU's default."""
     return {name: given.get(name, default(v)) for name, v in parameters(md).items()}
+
+
+def weak_drive(p):
+    """Why the results of a drive too weak to open the bridge are no design
+    case, or None: its largest torque M1max below the load M2 (opening)."""
+    m1max = p["M1"] if p["drive"] == 1 else p["motor.Mbd"]
+    if p["direction"] == 2 or m1max >= p["M2"]:
+        return None
+    return (f"the drive's largest torque M1max = {m1max:g} N.m is below the load M2 = {p['M2']:g} N.m: it cannot "
+            f"open the bridge. Load case 1 then runs the deck below its closed position (the model has no "
+            f"supports with preloaded = true), the accelerating run decelerates, and the rules, built on "
+            f"Ma = M1max - M2 < 0, bound nothing")

@@ -64,6 +64,7 @@ class Variant:
     rules: dict = field(default_factory=dict)   # rule.nen and rule.damped this row is compared with
     overloads: list = field(default_factory=list)  # the FMU's logEvents lines of an overloaded motor
     idle_brake: list = field(default_factory=list)  # its line of a brake that never acts (README, Interpretations 6)
+    slips: list = field(default_factory=list)       # its first line of a held brake that slips again
 
     @property
     def load_case_label(self):
@@ -138,6 +139,8 @@ OVERLOAD = re.compile(r"motor (pulls out|overhauled|driven backwards) at t = ")
 # Its emergency-stop line when the smoothed brake, above its pulse's window,
 # gives no torque and nothing slows J1 (Interpretations 6).
 IDLE_BRAKE = re.compile(r"emergency stop at t = .*: the brake acts only once the speed falls below that edge")
+# Its line of a held brake that lets go again: the load exceeds its holding capacity.
+BRAKE_SLIPS = re.compile(r"brake slips at t = ")
 
 
 class Refused(Exception):
@@ -155,7 +158,7 @@ def simulate(unzipdir, md, variant, stop_time, output_interval):
     logEvents lines of an overloaded motor (docs/model.md §3)."""
     calculated = {}
     errors = []
-    overloads, idle_brake = [], []
+    overloads, idle_brake, slips = [], [], []
     vrs = {v.name: v.valueReference for v in md.modelVariables}
 
     def grab_calculated(t, recorder):
@@ -172,6 +175,8 @@ def simulate(unzipdir, md, variant, stop_time, output_interval):
             overloads.append(text)
         elif category == b"logEvents" and IDLE_BRAKE.match(text):
             idle_brake.append(text)
+        elif category == b"logEvents" and BRAKE_SLIPS.match(text) and not slips:
+            slips.append(text)
 
     try:
         # debug_logging switches the FMU's logEvents on (a few lines a run).
@@ -186,7 +191,7 @@ def simulate(unzipdir, md, variant, stop_time, output_interval):
     if errors or not calculated or reached < stop_time * (1 - 1e-9):
         why = errors[-1] if errors else "no step was taken"
         raise Refused(f"the run stopped at t = {reached:g} s of {stop_time:g} s: {why}", stopped=True)
-    return result, calculated, overloads, idle_brake
+    return result, calculated, overloads, idle_brake, slips
 
 
 def dynamic_reduction(peak, ref_peak, m2):
@@ -252,7 +257,8 @@ def run(fmu=DEFAULT_FMU, out=DEFAULT_OUT, stop_time=10.0, output_interval=0.005,
         for i, v in enumerate(vs, 1):
             t0 = time.perf_counter()
             try:
-                v.result, v.calculated, v.overloads, v.idle_brake = simulate(unzipdir, md, v, stop_time, output_interval)
+                v.result, v.calculated, v.overloads, v.idle_brake, v.slips = simulate(unzipdir, md, v, stop_time,
+                                                                                      output_interval)
             except Refused as e:
                 where = os.path.basename(bridge) if bridge else "the default data"
                 what = "no result" if e.stopped else "the FMU refuses the data"
@@ -270,6 +276,11 @@ def run(fmu=DEFAULT_FMU, out=DEFAULT_OUT, stop_time=10.0, output_interval=0.005,
     log("")
     log(format_table(rows))
     notes = [f"note: load case {v.load_case_label}, {v.name}: {line}" for v in vs for line in v.overloads + v.idle_brake]
+    notes += [f"note: load case {v.load_case_label}, {v.name}: {line}: the load exceeds the brake's holding "
+              f"capacity, and the bridge moves on" for v in vs for line in v.slips]
+    weak = bridge_file.weak_drive(p)
+    if weak:
+        notes.insert(0, f"note: {weak}")
     if notes:
         log("")
         for line in notes:

@@ -137,6 +137,11 @@ def results_tables(rows):
     return "".join(out)
 
 
+def weak_drive_warning(p):
+    why = bridge_file.weak_drive(p)
+    return f"<p class=warn>{esc(why[0].upper() + why[1:])}.</p>" if why else ""
+
+
 def overload_warnings(vs):
     """A paragraph per line of an overloaded squirrel-cage motor (the FMU's
     own logEvents line): that run's peak is not that of the designed
@@ -147,7 +152,9 @@ def overload_warnings(vs):
         "drive's designed operation.</p>" for v in vs for line in v.overloads) + "".join(
         f"<p class=warn>Load case {esc(v.load_case_label)}, {esc(v.name)}: {esc(line)}. The brake gives no torque "
         "in this run and the bridge runs on: its peak is no braking peak, and it shows no reduction.</p>"
-        for v in vs for line in v.idle_brake)
+        for v in vs for line in v.idle_brake) + "".join(
+        f"<p class=warn>Load case {esc(v.load_case_label)}, {esc(v.name)}: {esc(line)}. The load exceeds the "
+        "brake's holding capacity, and the bridge moves on after the hold.</p>" for v in vs for line in v.slips)
 
 
 def notes(rows, p):
@@ -205,7 +212,7 @@ def write(path, rows, vs, md, p, given, bridge, figures, stop_time):
 
 <h2>3. Peak spring torques and the design rules</h2>
 {results_tables(rows)}
-{overload_warnings(vs)}
+{weak_drive_warning(p)}{overload_warnings(vs)}
 {notes(rows, p)}
 
 <h2>4. Figures</h2>

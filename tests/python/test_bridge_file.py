@@ -188,19 +188,22 @@ def test_an_overloaded_motor_is_flagged_on_the_console_and_in_the_report(tmp_pat
     # later the load turns it back through standstill.
     proc, out = job(tmp_path, 'drive = "squirrelCage"\nM2 = 25.0\nw0 = 90.0\n', stop=10.0)
     assert proc.returncode == 0, proc.stderr
-    notes = [line for line in proc.stdout.splitlines() if line.startswith("note: ")]
+    printed = [line for line in proc.stdout.splitlines() if line.startswith("note: ")]
     own = "note: load case 1 opening from closed, squirrel-cage motor: motor "
+    # The other notes of this bridge: the drive cannot open it, the brake cannot hold it.
+    notes = [n for n in printed if n.startswith(own)]
+    assert len(printed) == 5 and "cannot open the bridge" in printed[0], printed
     assert [n[len(own):].split(" at t = ")[0] for n in notes] == ["pulls out", "driven backwards"], proc.stdout
     assert all(n.startswith(own) for n in notes), notes
     times = [float(re.search(r"at t = (\S+) s", n).group(1)) for n in notes]
     assert 0.0 < times[0] < times[1] < 10.0, notes
     page = open(out / "mybridge" / "report.html", encoding="utf-8").read()
-    warnings = re.findall(r"<p class=warn>(.*?)</p>", page)
+    warnings = [w for w in re.findall(r"<p class=warn>(.*?)</p>", page) if "The drive is overloaded here" in w]
     assert len(warnings) == 2, warnings
     for n, w in zip(notes, warnings):
         assert html.escape(n[len("note: load case "):]) in w and "The drive is overloaded here" in w, (n, w)
     with open(os.path.join(ROOT, "README.md"), encoding="utf-8") as f:
-        assert "\n".join(notes) in f.read(), "README.md quotes this run's notes as printed"
+        assert "\n".join(printed) in f.read(), "README.md quotes this run's notes as printed"
 
 
 def bad(tmp_path, text):
@@ -353,3 +356,22 @@ def test_a_rule_below_the_peak_is_red_in_the_report(tmp_path):
     assert margins and any(d.startswith("-") for _, d in margins), margins
     for cls, d in margins:
         assert ("warn" in cls.split()) == d.startswith("-"), (cls, d)
+
+
+def test_a_drive_too_weak_to_open_and_a_brake_too_weak_to_hold_are_flagged(tmp_path):
+    """M1 = 5 below M2 = 7.35: the constant drive cannot open the bridge, so
+    load case 1 sinks the deck and the rules bound nothing; a brake that
+    holds 5 N.m against 7.35 lets go. Both are notes and red paragraphs."""
+    proc, out = job(tmp_path, "M1 = 5.0\n", stop=3.0)
+    assert proc.returncode == 0, proc.stderr
+    notes = [line for line in proc.stdout.splitlines() if line.startswith("note: ")]
+    assert len(notes) == 1 and "M1max = 5 N.m is below the load M2 = 7.35 N.m: it cannot open the bridge" in notes[0]
+    page = open(out / "mybridge" / "report.html", encoding="utf-8").read()
+    assert any("cannot open the bridge" in w for w in re.findall(r"<p class=warn>(.*?)</p>", page))
+    proc, out = job(tmp_path, "[brake]\nlaw = 1\nMmax = 5.0\nMhold = 5.0\n", stop=5.0)
+    assert proc.returncode == 0, proc.stderr
+    notes = [line for line in proc.stdout.splitlines() if line.startswith("note: ")]
+    assert len(notes) == 1 and notes[0].startswith("note: load case 3 braking at full speed, constant brake: brake slips"), notes
+    assert notes[0].endswith("the load exceeds the brake's holding capacity, and the bridge moves on"), notes
+    page = open(out / "mybridge" / "report.html", encoding="utf-8").read()
+    assert any("holding capacity" in w for w in re.findall(r"<p class=warn>(.*?)</p>", page))
