@@ -146,3 +146,13 @@ def test_fmu_motor_torque_lies_on_the_laws_of_model_md(job):
         near_switch = np.abs(u - (1 - D["sb"])) < 1e-9
         np.testing.assert_allclose(md[~near_switch], law[~near_switch], rtol=1e-9, atol=1e-9, err_msg=v.name)
         assert md.max() <= D["Mbd"] + 1e-12
+
+
+def test_no_variant_of_the_papers_data_gets_a_note(tmp_path):
+    """The README says so: over the main job's 10 s none of its runs is
+    overloaded, none of its brakes idles or lets go, its drive can open the
+    bridge."""
+    lines = []
+    rows, vs = load_cases.run(FMU, str(tmp_path), stop_time=10.0, plots=False, log=lines.append)
+    assert len(vs) == 13 and not [line for line in lines if line.startswith("note:")], lines
+    assert all(v.overloads == v.idle_brake == v.slips == [] for v in vs)
