@@ -112,11 +112,19 @@ def characteristics(vs, p, out, written):
     _save(fig, out, "characteristics.png", written)
 
 
-def _window(members, stop):
-    """The time window that holds every peak and hold, with room after it,
-    rounded up to half a second."""
+def _window(members, stop, p):
+    """The time window that holds every peak with room after it, and at
+    least three periods of the drive line's oscillation (3 s at most, as
+    for the paper's bridge, whose period is 1.05 s): a stiff bridge swings
+    in hundredths of a second. Rounded up to half a second, or below a
+    second to 1, 2 or 5 of its decade."""
     latest = max(float(v.result["peakTime"][-1]) for v in members)
-    return min(stop, math.ceil(2 * max(3.0, 1.6 * latest)) / 2)
+    period = 2 * math.pi / math.sqrt(p["k"] / p["J1"] + p["k"] / p["J2"])
+    want = max(min(3.0, 3 * period), 1.6 * latest)
+    if want >= 1.0:
+        return min(stop, math.ceil(2 * want) / 2)
+    decade = 10 ** math.floor(math.log10(want))
+    return min(stop, next(m * decade for m in (1, 2, 5, 10) if m * decade >= want * (1 - 1e-12)))
 
 
 def _same(r, q):
@@ -138,10 +146,14 @@ def _label_peaks(ax, dots, t_end, span):
     for t, mk, colour in dots:
         if any(abs(t - t0) < 1e-3 and abs(mk - m0) < 1e-3 for t0, m0, _ in placed):
             continue
-        near = sum(1 for t0, m0, _ in placed if abs(t - t0) < 0.12 * t_end and abs(mk - m0) < 0.12 * span)
+        # Stacked to the right of the labels already near it, by their widths
+        # (about 5.5 points a character at this size).
+        shift = sum(5.5 * len(f"{abs(m0):.2f}") + 6 for t0, m0, _ in placed
+                    if abs(t - t0) < 0.12 * t_end and abs(mk - m0) < 0.12 * span)
+        near = shift > 0
         up = mk >= 0
         placed.append((t, mk, colour))
-        ax.annotate(f"{abs(mk):.2f}", (t, mk), xytext=(5 + 30 * near, 7 if up else -13),
+        ax.annotate(f"{abs(mk):.2f}", (t, mk), xytext=(5 + shift, 7 if up else -13),
                     textcoords="offset points", fontsize=8, color=colour, fontweight="bold", zorder=6,
                     bbox=dict(fc="white", ec="none", alpha=0.85, pad=0.6),
                     arrowprops=dict(arrowstyle="-", color=colour, lw=0.6) if near else None)
@@ -152,7 +164,7 @@ def load_case(case, members, p, out, written, stop):
     plt = _pyplot()
     fig, (a, b, c) = plt.subplots(1, 3, figsize=(16, 5.4))
     braking = case == 3
-    t_end = _window(members, stop)
+    t_end = _window(members, stop, p)
     dots = []
     lowest = 0.0
     n_dashed = 0
@@ -220,11 +232,18 @@ def load_case(case, members, p, out, written, stop):
                      fontsize=9)
 
     wn, wsync = p["wn"], p["wn"] / (1 - p["motor.sn"])
-    c.axhline(wn, color="0.6", lw=0.8)
-    c.text(0.01 * t_end, wn, "wn", va="bottom", fontsize=8, color="0.4")
     inside = [np.asarray(v.result["w1"])[np.asarray(v.result["time"]) <= t_end] for v in members]
-    w_top = min(1.2 * wsync, 1.08 * max(float(np.max(w)) for w in inside))
-    w_low = min(0.0, 1.08 * min(float(np.min(w)) for w in inside))
+    w_top = max(0.0, min(1.2 * wsync, 1.08 * max(float(np.max(w)) for w in inside)))
+    w_low = min(0.0, max(-1.2 * wsync, 1.08 * min(float(np.min(w)) for w in inside)))
+    if w_top == w_low:
+        w_top = 1.0
+    # The nominal speed, on the side the runs move to (closing: negative),
+    # where the plot reaches it: a label outside the axes would take the
+    # layout's room.
+    for level in (wn, -wn):
+        if w_low <= level <= w_top:
+            c.axhline(level, color="0.6", lw=0.8)
+            c.text(0.01 * t_end, level, "wn" if level > 0 else "-wn", va="bottom", fontsize=8, color="0.4")
     c.set(xlabel="time [s]", ylabel="motor speed w1 [rad/s]", title="Motor speed", xlim=(0, t_end),
           ylim=(w_low, w_top))
     notes = []
@@ -232,6 +251,10 @@ def load_case(case, members, p, out, written, stop):
         notes.append("A constant torque above M2 accelerates the bridge without\n"
                      "limit (the model has no speed control): the curve leaves\n"
                      "the plot, long after the torque peak.")
+    if any(float(np.min(w)) < w_low for w in inside):
+        notes.append("A brake that never acts, or a load that overhauls the\n"
+                     "drive, lets the bridge run on faster: the curve leaves\n"
+                     "the plot (see the notes of the results).")
     if not braking and any(float(w[0]) > 0 > float(np.min(w)) for w in inside):
         notes.append("A constant torque below M2 stays on after the bridge stops,\n"
                      "so it reverses; the torque peak comes long before.")

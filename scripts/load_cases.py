@@ -251,6 +251,13 @@ def run(fmu=DEFAULT_FMU, out=DEFAULT_OUT, stop_time=10.0, output_interval=0.005,
             raise BridgeFileError(f"{os.path.relpath(out)} exists and is not a bridge file's report: "
                                   f"rename the bridge file, or move that {'directory' if os.path.isdir(out) else 'file'} away")
 
+    # Samples every 5 ms, or 40 a period of a stiffer bridge's oscillation,
+    # and at most 200 000 a run.
+    # (Data the FMU will refuse may have no period: it says why, below.)
+    rate = p["k"] / p["J1"] + p["k"] / p["J2"] if p["J1"] > 0 and p["J2"] > 0 else math.nan
+    if math.isfinite(rate) and rate > 0:
+        output_interval = min(output_interval, 2 * math.pi / math.sqrt(rate) / 40)
+    output_interval = max(output_interval, stop_time / 200_000)
     unzipdir = extract(fmu, tempfile.mkdtemp(prefix="bridge_fmu_"))
     t_all = time.perf_counter()
     try:

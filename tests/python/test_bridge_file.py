@@ -375,3 +375,46 @@ def test_a_drive_too_weak_to_open_and_a_brake_too_weak_to_hold_are_flagged(tmp_p
     assert notes[0].endswith("the load exceeds the brake's holding capacity, and the bridge moves on"), notes
     page = open(out / "mybridge" / "report.html", encoding="utf-8").read()
     assert any("holding capacity" in w for w in re.findall(r"<p class=warn>(.*?)</p>", page))
+
+
+# A bridge of real size (kN.m, tonnes of inertia): its drive line swings with
+# a period of 32 ms, not the paper's 1.05 s.
+REAL_SIZE = """\
+J1 = 12
+J2 = 85
+k = 4e5
+c = 600
+M1 = 2600
+M2 = 900
+wn = 153
+drive = "slipRing"
+[motor]
+Mst = 1800
+Mbd = 2600
+b1 = -400
+[brake]
+Mmax = 2400
+Mhold = 2600
+c1 = 0.5
+c2 = 0.5
+"""
+
+
+def test_a_stiff_bridge_gets_figures_at_its_own_time_scale(tmp_path):
+    """The figures show three periods past the peak (0.1 s here; at least
+    3 s only for a bridge as slow as the paper's), the samples resolve the
+    swing (40 a period), and the layout needs no squeezing: matplotlib
+    warns of nothing."""
+    import figures
+    proc, out = job(tmp_path, REAL_SIZE, stop=10.0)
+    assert proc.returncode == 0 and "Warning" not in proc.stderr, proc.stderr
+    p = dict(PAPER, J1=12.0, J2=85.0, k=4e5)
+    period = 2 * 3.141592653589793 / (4e5 / 12 + 4e5 / 85) ** 0.5
+    member = load_cases.Variant(1, "x", {})
+    member.result = {"peakTime": [0.016]}
+    assert figures._window([member], 10.0, p) == 0.1 and 3 * period < 0.1
+    member.result = {"peakTime": [0.53]}
+    assert figures._window([member], 10.0, PAPER) == 3.0, "the paper's bridge keeps its 3 s"
+    with open(out / "mybridge" / "peaks.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert float(rows[0]["time of peak [s]"]) == pytest.approx(0.0163, abs=5e-4), rows[0]
