@@ -94,8 +94,9 @@ def convert(where, v, value):
         return value
     if v.type == "Enumeration":
         items = enumeration_items(v)
-        if isinstance(value, str) and value in items:
-            return items[value]
+        by_name = {n.lower(): i for n, i in items.items()}  # as a sweep reads them: SquirrelCage too
+        if isinstance(value, str) and value.lower() in by_name:
+            return by_name[value.lower()]
         if isinstance(value, int) and not isinstance(value, bool) and value in items.values():
             return value
         choices = ", ".join(f"{n} ({i})" for n, i in items.items())

@@ -101,6 +101,12 @@ def characteristics(vs, p, out, written):
         bmax = brake_pulse(np.linspace(0, wn, 20001), c, c, wn).max()
         b.plot(vv, mmax * np.maximum(0, bp) / bmax if bmax > 0 else 0 * vv, color=COLOURS[i],
                label=f"smoothed c1 = c2 = {c:g} s/rad")
+    c1, c2 = p["brake.c1"], p["brake.c2"]
+    if c1 != c2:  # this bridge's own pulse, which the curves of c1 = c2 above are not
+        bp = brake_pulse(vv, c1, c2, wn)
+        bmax = brake_pulse(np.linspace(0, wn, 20001), c1, c2, wn).max()
+        b.plot(vv, mmax * np.maximum(0, bp) / bmax if bmax > 0 else 0 * vv, color="black", lw=1.8,
+               label=f"this bridge: c1 = {c1:g}, c2 = {c2:g} s/rad")
     b.plot(vv, np.full_like(vv, mmax), color="black", ls="--", lw=1.2, label=f"constant Mmax = {mmax:g} N.m")
     b.axvline(wn, color="0.6", lw=0.8)
     b.text(wn, mmax * 1.22, f"wn\n{wn:g} rad/s", ha="right", va="top", fontsize=8)

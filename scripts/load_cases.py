@@ -294,7 +294,8 @@ def run(fmu=DEFAULT_FMU, out=DEFAULT_OUT, stop_time=10.0, output_interval=0.005,
             log(line)
     log(f"\n{len(vs)} runs in {elapsed:.2f} s")
     written = write_outputs(out, rows, vs, md, p, given, bridge, stop_time, plots, whole_dir=bool(bridge))
-    log("written: " + ", ".join(os.path.relpath(x) for x in written))
+    shown = [os.path.relpath(x) if not os.path.relpath(x).startswith("..") else os.path.abspath(x) for x in written]
+    log("written: " + ", ".join(shown))
     return rows, vs
 
 
@@ -349,13 +350,16 @@ def write_csv(rows, path):
 
 
 def format_table(rows):
-    head = (f"{'load case':29s} {'variant':42s} {'peak':>8s} {'t_peak':>7s} {'NEN6786':>8s} {'damped':>8s} "
+    # Columns as wide as their longest entry (the paper's: 29 and 42).
+    lc = max([29] + [len(r["load case"]) for r in rows])
+    vw = max([42] + [len(r["variant"]) for r in rows])
+    head = (f"{'load case':{lc}s} {'variant':{vw}s} {'peak':>8s} {'t_peak':>7s} {'NEN6786':>8s} {'damped':>8s} "
             f"{'dyn. red.':>9s}")
-    lines = [head, f"{'':29s} {'':42s} {'[N.m]':>8s} {'[s]':>7s} {'[N.m]':>8s} {'[N.m]':>8s} {'':>9s}",
+    lines = [head, f"{'':{lc}s} {'':{vw}s} {'[N.m]':>8s} {'[s]':>7s} {'[N.m]':>8s} {'[N.m]':>8s} {'':>9s}",
              "-" * len(head)]
     for r in rows:
         red = r["reduction of dynamic part"]
-        lines.append(f"{r['load case']:29s} {r['variant']:42s} {r['peak spring torque [N.m]']:8.3f} "
+        lines.append(f"{r['load case']:{lc}s} {r['variant']:{vw}s} {r['peak spring torque [N.m]']:8.3f} "
                      f"{r['time of peak [s]']:7.3f} {r['NEN 6786 [N.m]']:8.3f} {r['damped rule [N.m]']:8.3f} "
                      f"{'' if red is None else f'{100 * red:8.1f}%':>9s}")
     return "\n".join(lines)

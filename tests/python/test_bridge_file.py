@@ -418,3 +418,12 @@ def test_a_stiff_bridge_gets_figures_at_its_own_time_scale(tmp_path):
     with open(out / "mybridge" / "peaks.csv") as f:
         rows = list(csv.DictReader(f))
     assert float(rows[0]["time of peak [s]"]) == pytest.approx(0.0163, abs=5e-4), rows[0]
+
+
+def test_item_names_are_read_as_a_sweep_reads_them_whatever_their_case():
+    md = read_model_description(os.path.join(ROOT, "target", "fmu", "MovableBridgePowertrain.fmu"))
+    v = {x.name: x for x in md.modelVariables}["drive"]
+    import bridge_file
+    assert [bridge_file.convert("f", v, x) for x in ("squirrelCage", "SquirrelCage", "SLIPRING", 1)] == [2, 2, 3, 1]
+    with pytest.raises(bridge_file.BridgeFileError, match="got \"squirrel cage\""):
+        bridge_file.convert("f", v, "squirrel cage")
