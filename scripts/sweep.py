@@ -316,6 +316,27 @@ def _note_interrupt(signum, frame):
     raise KeyboardInterrupt
 
 
+# Seconds between two looks at a cluster's workers (a test sets it shorter).
+WATCH_S = float(os.environ.get("BRIDGE_SWEEP_TEST_WATCH_S", "30"))
+
+
+def _watch_workers(client, address, stop):
+    """On a cluster of its own (--scheduler), a sweep whose workers are all
+    gone waits for one without end: say so, and say when one is back."""
+    alone = False
+    while not stop.wait(WATCH_S):
+        try:
+            n = len(client.scheduler_info(n_workers=-1)["workers"])
+        except Exception:  # the client is closing: nothing to tell
+            continue
+        if n == 0 and not alone:
+            print(f"\nsweep: no worker is connected to the scheduler: the sweep waits for one "
+                  f"(start `dask worker {address}`)", file=sys.stderr, flush=True)
+        elif n and alone:
+            print(f"sweep: {n} worker{'s' if n > 1 else ''} connected again", file=sys.stderr, flush=True)
+        alone = n == 0
+
+
 def _sweep(client, source, done, by_kind, parts, args, stop_time, tolerance, already):
     """Submits batches (a bounded number in flight) and writes each as it completes; returns the
     runs and the seconds the workers spent running them."""
@@ -324,7 +345,7 @@ def _sweep(client, source, done, by_kind, parts, args, stop_time, tolerance, alr
     from bridge_sweep.runner import run_batch_on_worker
     progress = None if args.quiet else Progress(source.rows, already)
     workers = max(1, len(client.scheduler_info(n_workers=-1)["workers"]))
-    pending, ran, busy, succeeded = {}, 0, 0.0, False
+    pending = {}
     todo = ((i, f) for i, f in enumerate(source.chunks(args.batch_size)) if i not in done)
     ac = as_completed()
 
@@ -341,6 +362,22 @@ def _sweep(client, source, done, by_kind, parts, args, stop_time, tolerance, alr
     for _ in range(IN_FLIGHT_PER_WORKER * workers):
         if not submit_next():
             break
+    stop_watch = threading.Event()
+    if args.scheduler:
+        threading.Thread(target=_watch_workers, args=(client, args.scheduler, stop_watch), daemon=True).start()
+    try:
+        ran, busy = _collect(ac, pending, parts, progress, submit_next)
+    finally:
+        stop_watch.set()
+    if progress:
+        progress.finish()
+    return ran, busy
+
+
+def _collect(ac, pending, parts, progress, submit_next):
+    """Writes each batch as it completes and submits the next; returns the
+    runs and the seconds the workers spent on them."""
+    ran, busy, succeeded = 0, 0.0, False
     for fut in ac:
         # A Ctrl-C whose KeyboardInterrupt never reached this loop still
         # stops the sweep here, between two batches: the full test suite
@@ -363,8 +400,6 @@ def _sweep(client, source, done, by_kind, parts, args, stop_time, tolerance, alr
             progress.update(batch["rows"])
         fut.release()
         submit_next()
-    if progress:
-        progress.finish()
     return ran, busy
 
 

@@ -251,6 +251,37 @@ def test_bad_settings_and_inputs_are_refused_before_anything_runs(tmp_path):
     assert not os.path.exists(tmp_path / "out.csv.parts") and not os.path.exists(tmp_path / "out.csv")
 
 
+def test_a_cluster_without_workers_says_the_sweep_waits(tmp_path):
+    """A scheduler with no worker (all stopped, or none started yet): the
+    sweep does not sit silent at its last progress line, it says it waits
+    for a worker, and how to start one."""
+    import select
+    (tmp_path / "in.csv").write_text("J1,c\n0.2,0.05\n")
+    port = free_port()
+    env = {k: v for k, v in os.environ.items() if not k.startswith(HOOK) and k != "PYTHONPATH"}
+    scheduler = subprocess.Popen([DASK, "scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"],
+                                 env=env, cwd=tmp_path, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    env[HOOK + "WATCH_S"] = "0.5"
+    sweep_proc = subprocess.Popen([sys.executable, SWEEP, "--quiet", "--input", str(tmp_path / "in.csv"), "--output",
+                                   str(tmp_path / "out.csv"), "--scheduler", f"tcp://127.0.0.1:{port}"],
+                                  env=env, stderr=subprocess.PIPE)
+    try:
+        said, deadline = "", time.monotonic() + 60
+        while "no worker is connected" not in said and time.monotonic() < deadline:
+            ready, _, _ = select.select([sweep_proc.stderr], [], [], 1.0)
+            if ready:  # the pipe's bytes as they come (a text reader would buffer past select)
+                said += os.read(sweep_proc.stderr.fileno(), 65536).decode(errors="replace")
+            assert sweep_proc.poll() is None or "no worker" in said, said
+        time.sleep(0.2)
+        said += os.read(sweep_proc.stderr.fileno(), 65536).decode(errors="replace") if \
+            select.select([sweep_proc.stderr], [], [], 0)[0] else ""
+        assert "the sweep waits for one (start `dask worker tcp://127.0.0.1:" in said, said
+    finally:
+        for p in (sweep_proc, scheduler):
+            p.kill()
+            p.wait()
+
+
 def test_interrupt_kill_and_resume_run_every_row_once(tmp_path):
     n, size = 120, 5
     pd.DataFrame({"id": range(n), "c": np.linspace(0.02, 0.1, n)}).to_csv(tmp_path / "in.csv", index=False)
