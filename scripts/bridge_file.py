@@ -14,6 +14,7 @@ gets wrong is one `BridgeFileError` with one line for the user.
 """
 
 import difflib
+import math
 import os
 import tomllib
 
@@ -154,13 +155,27 @@ def effective(given, md):
     return {name: given.get(name, default(v)) for name, v in parameters(md).items()}
 
 
+def m1max(p):
+    """The drive's largest torque: M1 for the constant drive, the breakdown
+    torque motor.Mbd for the motors (docs/model.md §5)."""
+    return p["M1"] if p["drive"] == 1 else p["motor.Mbd"]
+
+
+def period(p):
+    """The period of the drive line's swing, 2 pi / sqrt(k/J1 + k/J2) [s], or
+    None for data without one (which the FMU refuses)."""
+    rate = p["k"] / p["J1"] + p["k"] / p["J2"] if p["J1"] > 0 and p["J2"] > 0 and p["k"] > 0 else math.nan
+    return 2 * math.pi / math.sqrt(rate) if math.isfinite(rate) and rate > 0 else None
+
+
 def weak_drive(p):
     """Why the results of a drive too weak to open the bridge are no design
     case, or None: its largest torque M1max below the load M2 (opening)."""
-    m1max = p["M1"] if p["drive"] == 1 else p["motor.Mbd"]
-    if p["direction"] == 2 or m1max >= p["M2"]:
+    largest = m1max(p)
+    if p["direction"] == 2 or largest >= p["M2"]:
         return None
-    return (f"the drive's largest torque M1max = {m1max:g} N.m is below the load M2 = {p['M2']:g} N.m: it cannot "
-            f"open the bridge. Load case 1 then runs the deck below its closed position (the model has no "
-            f"supports with preloaded = true), the accelerating run decelerates, and the rules, built on "
+    deck = ("leaves the deck on its supports" if not p["preloaded"] else
+            "runs the deck below its closed position (the model has no supports with preloaded = true)")
+    return (f"the drive's largest torque M1max = {largest:g} N.m is below the load M2 = {p['M2']:g} N.m: it cannot "
+            f"open the bridge. Load case 1 then {deck}, the accelerating run decelerates, and the rules, built on "
             f"Ma = M1max - M2 < 0, bound nothing")

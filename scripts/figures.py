@@ -12,6 +12,8 @@ import os
 
 import numpy as np
 
+import bridge_file
+
 # Variant colours: no red or green, so that nothing reads as a pass/fail mark,
 # and none of them black or grey, which are the rules'.
 COLOURS = ["#1f77b4", "#ff7f0e", "#9467bd", "#8c564b", "#e377c2", "#17becf", "#bcbd22"]
@@ -96,17 +98,21 @@ def characteristics(vs, p, out, written):
     a.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=3, frameon=False)
 
     vv = np.linspace(0, wn * 1.05, 800)
-    for i, c in enumerate(sorted({0.05, 0.1, 1.0, 10.0, p["brake.c1"]})):
-        bp = brake_pulse(vv, c, c, wn)
-        bmax = brake_pulse(np.linspace(0, wn, 20001), c, c, wn).max()
-        b.plot(vv, mmax * np.maximum(0, bp) / bmax if bmax > 0 else 0 * vv, color=COLOURS[i],
-               label=f"smoothed c1 = c2 = {c:g} s/rad")
-    c1, c2 = p["brake.c1"], p["brake.c2"]
-    if c1 != c2:  # this bridge's own pulse, which the curves of c1 = c2 above are not
-        bp = brake_pulse(vv, c1, c2, wn)
+
+    def pulse_torque(c1, c2, normalize=True):
+        """Mb over vv by docs/model.md §4, clipped at 0 and, normalised, scaled to Mmax at its top."""
+        bp = np.maximum(0, brake_pulse(vv, c1, c2, wn))
         bmax = brake_pulse(np.linspace(0, wn, 20001), c1, c2, wn).max()
-        b.plot(vv, mmax * np.maximum(0, bp) / bmax if bmax > 0 else 0 * vv, color="black", lw=1.8,
-               label=f"this bridge: c1 = {c1:g}, c2 = {c2:g} s/rad")
+        return mmax * bp / bmax if normalize and bmax > 0 else (mmax * bp if not normalize else 0 * vv)
+
+    c1, c2 = p["brake.c1"], p["brake.c2"]
+    own_is_paper_like = c1 == c2 and p["brake.normalize"]
+    for i, c in enumerate(sorted({0.05, 0.1, 1.0, 10.0} | ({c1} if own_is_paper_like else set()))):
+        b.plot(vv, pulse_torque(c, c), color=COLOURS[i], label=f"smoothed c1 = c2 = {c:g} s/rad")
+    if not own_is_paper_like:  # this bridge's own pulse, which none of the curves above is
+        scaled = "" if p["brake.normalize"] else ", not normalised"
+        b.plot(vv, pulse_torque(c1, c2, p["brake.normalize"]), color="black", lw=1.8,
+               label=f"this bridge: c1 = {c1:g}, c2 = {c2:g} s/rad{scaled}")
     b.plot(vv, np.full_like(vv, mmax), color="black", ls="--", lw=1.2, label=f"constant Mmax = {mmax:g} N.m")
     b.axvline(wn, color="0.6", lw=0.8)
     b.text(wn, mmax * 1.22, f"wn\n{wn:g} rad/s", ha="right", va="top", fontsize=8)
@@ -125,7 +131,7 @@ def _window(members, stop, p):
     in hundredths of a second. Rounded up to half a second, or below a
     second to 1, 2 or 5 of its decade."""
     latest = max(float(v.result["peakTime"][-1]) for v in members)
-    period = 2 * math.pi / math.sqrt(p["k"] / p["J1"] + p["k"] / p["J2"])
+    period = bridge_file.period(p) or 1.0
     want = max(min(3.0, 3 * period), 1.6 * latest)
     if want >= 1.0:
         return min(stop, math.ceil(2 * want) / 2)

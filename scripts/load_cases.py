@@ -110,7 +110,7 @@ def bridge_variants(given, p):
     M1max); accelerating and decelerating with M1max; its own brake law and
     the constant brake. The file's data goes into every run."""
     drive = p["drive"]
-    m1max = p["M1"] if drive == 1 else p["motor.Mbd"]
+    m1max = bridge_file.m1max(p)
     deck = ", deck on supports" if not p["preloaded"] else ""
     constant = f"constant torque {m1max:g} N.m{deck}"
     own = {1: constant,
@@ -138,7 +138,8 @@ def bridge_variants(given, p):
 OVERLOAD = re.compile(r"motor (pulls out|overhauled|driven backwards) at t = ")
 # Its emergency-stop line when the smoothed brake, above its pulse's window,
 # gives no torque and nothing slows J1 (Interpretations 6).
-IDLE_BRAKE = re.compile(r"emergency stop at t = .*: the brake acts only once the speed falls below that edge")
+IDLE_BRAKE = re.compile(r"emergency stop at t = .*(: the brake acts only once the speed falls below that edge"
+                        r"|it gives no sliding torque)")
 # Its line of a held brake that lets go again: the load exceeds its holding capacity.
 BRAKE_SLIPS = re.compile(r"brake slips at t = ")
 
@@ -150,6 +151,21 @@ class Refused(Exception):
     def __init__(self, message, stopped=False):
         super().__init__(message)
         self.stopped = stopped
+
+
+# What a bridge's report directory holds (the mark came later: a report
+# written before it holds these files only, and is a report too).
+REPORT_FILES = {BRIDGE_MARK, "peaks.csv", "report.html", "characteristics.png", "loadcase1.png", "loadcase2.png",
+                "loadcase3.png"}
+
+
+def is_bridge_report(path):
+    """Whether `path` is a bridge file's report directory, which the next run
+    of that file may replace."""
+    if not os.path.isdir(path) or os.path.islink(path):
+        return False
+    names = set(os.listdir(path))
+    return BRIDGE_MARK in names or names <= REPORT_FILES
 
 
 def simulate(unzipdir, md, variant, stop_time, output_interval):
@@ -247,16 +263,16 @@ def run(fmu=DEFAULT_FMU, out=DEFAULT_OUT, stop_time=10.0, output_interval=0.005,
     vs = bridge_variants(given, p) if bridge else paper_variants(p)
     if bridge:
         out = os.path.join(out, os.path.splitext(os.path.basename(bridge))[0])
-        if os.path.lexists(out) and not os.path.exists(os.path.join(out, BRIDGE_MARK)):
+        if os.path.lexists(out) and not is_bridge_report(out):
             raise BridgeFileError(f"{os.path.relpath(out)} exists and is not a bridge file's report: "
                                   f"rename the bridge file, or move that {'directory' if os.path.isdir(out) else 'file'} away")
 
     # Samples every 5 ms, or 40 a period of a stiffer bridge's oscillation,
     # and at most 200 000 a run.
     # (Data the FMU will refuse may have no period: it says why, below.)
-    rate = p["k"] / p["J1"] + p["k"] / p["J2"] if p["J1"] > 0 and p["J2"] > 0 else math.nan
-    if math.isfinite(rate) and rate > 0:
-        output_interval = min(output_interval, 2 * math.pi / math.sqrt(rate) / 40)
+    period = bridge_file.period(p)
+    if period is not None:
+        output_interval = min(output_interval, period / 40)
     output_interval = max(output_interval, stop_time / 200_000)
     unzipdir = extract(fmu, tempfile.mkdtemp(prefix="bridge_fmu_"))
     t_all = time.perf_counter()
@@ -283,8 +299,8 @@ def run(fmu=DEFAULT_FMU, out=DEFAULT_OUT, stop_time=10.0, output_interval=0.005,
     log("")
     log(format_table(rows))
     notes = [f"note: load case {v.load_case_label}, {v.name}: {line}" for v in vs for line in v.overloads + v.idle_brake]
-    notes += [f"note: load case {v.load_case_label}, {v.name}: {line}: the load exceeds the brake's holding "
-              f"capacity, and the bridge moves on" for v in vs for line in v.slips]
+    notes += [f"note: load case {v.load_case_label}, {v.name}: {line}: the torque on the held J1 exceeds the "
+              f"brake's holding capacity, and J1 moves again" for v in vs for line in v.slips]
     weak = bridge_file.weak_drive(p)
     if weak:
         notes.insert(0, f"note: {weak}")

@@ -153,8 +153,8 @@ def overload_warnings(vs):
         f"<p class=warn>Load case {esc(v.load_case_label)}, {esc(v.name)}: {esc(line)}. The brake gives no torque "
         "in this run and the bridge runs on: its peak is no braking peak, and it shows no reduction.</p>"
         for v in vs for line in v.idle_brake) + "".join(
-        f"<p class=warn>Load case {esc(v.load_case_label)}, {esc(v.name)}: {esc(line)}. The load exceeds the "
-        "brake's holding capacity, and the bridge moves on after the hold.</p>" for v in vs for line in v.slips)
+        f"<p class=warn>Load case {esc(v.load_case_label)}, {esc(v.name)}: {esc(line)}. The torque on the held J1 "
+        "exceeds the brake's holding capacity, and J1 moves again after the hold.</p>" for v in vs for line in v.slips)
 
 
 def notes(rows, p):

@@ -75,7 +75,8 @@ def parse(argv):
     for name, x in (("--stop-time", a.stop_time), ("--tolerance", a.tolerance)):
         if x is not None and not (math.isfinite(x) and x > 0):
             p.error(f"{name} must be a finite number > 0 (got {x:g})")
-    if a.input and a.output and os.path.abspath(a.input) == os.path.abspath(a.output):
+    if a.input and a.output and (os.path.abspath(a.input) == os.path.abspath(a.output) or (
+            os.path.exists(a.input) and os.path.exists(a.output) and os.path.samefile(a.input, a.output))):
         p.error("--output is the --input file: the results would overwrite the rows")
     return a
 
@@ -225,7 +226,7 @@ def run(args):
     source = Source(args)
     iface.check_columns(source.columns)  # before anything runs
     if source.spec is not None:
-        source.spec.check_kinds(lambda name: iface.settable[name].kind)
+        source.spec.check_kinds(lambda name: iface.settable[name].kind if name in iface.settable else None)
     stats = {"rows": source.rows, "ran": 0}
     if args.write_rows:
         store.write_frames(source.chunks(args.batch_size or 10_000), args.write_rows)

@@ -68,13 +68,13 @@ def _parameters(source, table, prefix=""):
     return flat
 
 
-def _distribution(name, r):
-    _unknown("spec", name, list(r), RANGE_KEYS)
+def _distribution(name, r, source="spec"):
+    _unknown(source, name, list(r), RANGE_KEYS)
     for k in ("low", "high", "mean", "std"):
         if k in r and not (_is_number(r[k]) and math.isfinite(r[k])):
-            raise SpecError(f"spec: {name}: {k} must be a finite number (got {r[k]!r})")
+            raise SpecError(f"{source}: {name}: {k} must be a finite number (got {r[k]!r})")
     if "num" in r and not (isinstance(r["num"], int) and not isinstance(r["num"], bool) and 1 <= r["num"] <= MAX_POINTS):
-        raise SpecError(f"spec: {name}: num must be an integer in [1, {MAX_POINTS:,}] (got {r['num']!r})")
+        raise SpecError(f"{source}: {name}: num must be an integer in [1, {MAX_POINTS:,}] (got {r['num']!r})")
     d = r.get("distribution", "uniform")
     need = {"uniform": ("low", "high"), "loguniform": ("low", "high"), "normal": ("mean", "std")}
     if d not in need:
@@ -138,7 +138,7 @@ class Spec:
                                     f"not a mix (got {r!r})")
                 self.lists[name] = r
             elif isinstance(r, dict):
-                self.ranges[name] = (r, *_distribution(name, r))
+                self.ranges[name] = (r, *_distribution(name, r, source))
                 if self.method == "grid" and not (isinstance(r.get("num"), int) and r["num"] >= 1):
                     raise SpecError(f"{source}: {name}: a range in a grid needs num (points, >= 1)")
             elif isinstance(r, (bool, int, float, str)):
@@ -160,8 +160,13 @@ class Spec:
             if kind_of(name) != "Real":
                 raise SpecError(f"spec: {name} is not a real variable: give its values as a list, not a range")
         for name, values in [*self.lists.items(), *((n, [v]) for n, v in self.constants.items())]:
-            if kind_of(name) != "Boolean" and any(isinstance(x, bool) for x in values):
+            kind = kind_of(name)
+            if kind is None:  # the id column: any label
+                continue
+            if kind != "Boolean" and any(isinstance(x, bool) for x in values):
                 raise SpecError(f"spec: {name} takes numbers or item names, not true/false (got {values!r})")
+            if kind == "Real" and any(isinstance(x, str) for x in values):
+                raise SpecError(f"spec: {name} takes numbers (got {values!r})")
 
     @classmethod
     def load(cls, path):

@@ -106,12 +106,14 @@ impl Powertrain {
     /// checks would rightly refuse.
     #[inline]
     pub fn hold_invariants(&self, y: &mut State) {
-        if self.modes.brake == BrakeMode::Stuck {
-            y[DTHETA] = -y[W2];
-        }
+        // The deck first: held J1 and a deck at rest on its supports leave
+        // w1 = dtheta + w2 at 0 exactly, not at the rounding left in w2.
         if self.modes.deck == DeckMode::OnSupports {
             y[PHI2] = 0.0;
             y[W2] = 0.0;
+        }
+        if self.modes.brake == BrakeMode::Stuck {
+            y[DTHETA] = -y[W2];
         }
     }
 

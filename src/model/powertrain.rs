@@ -485,13 +485,20 @@ impl Powertrain {
     pub fn idle_brake_edge(&self, y: &State) -> Option<f64> {
         let sliding = matches!(self.modes.brake, BrakeMode::Forward | BrakeMode::Backward);
         let (_, vb) = self.pulse_window();
-        if !(sliding && self.modes.brake_clipped && self.sliding_speed(y) >= vb) {
+        // No window at all (`brake_without_pulse`) has no edge to fall below.
+        if !(sliding && self.modes.brake_clipped && self.brake_window.is_some() && self.sliding_speed(y) >= vb) {
             return None;
         }
         let dy = self.derivative(y);
         let w1_rate = dy[DTHETA] + dy[W2];
         let falling = if self.modes.brake == BrakeMode::Backward { w1_rate > 0.0 } else { w1_rate < 0.0 };
         (!falling).then_some(vb)
+    }
+
+    /// A smoothed brake whose pulse is positive nowhere (small c1, c2: it has
+    /// no window), so that it gives no torque at any sliding speed.
+    pub fn brake_without_pulse(&self) -> bool {
+        self.brake.law == BrakeLaw::Smoothed && self.brake_window.is_none()
     }
 
     /// The brake's sliding speed: w1 in the direction it slides.

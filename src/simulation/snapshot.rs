@@ -25,6 +25,7 @@ const TAG: &[u8; 4] = b"MBPT";
 /// 6: the deck's landings and the twist's swings (bouncing and a
 ///    self-excited swing tighten it too).
 /// 7: the motor overloads logged, and where the step under way crosses.
+/// 8: how the brake took J1 at a queued emergency stop (event codes 0, 10, 11).
 pub(super) const VERSION: u32 = 8;
 const HEADER: usize = 4 + 4 + 8;
 
@@ -313,8 +314,9 @@ fn encode_event(e: &Event) -> (f64, f64, f64) {
     match *e {
         Event::EmergencyStop { t, onset: BrakeOnset::Slides } => (0.0, t, 0.0),
         Event::EmergencyStop { t, onset: BrakeOnset::Holds } => (0.0, t, 1.0),
-        // The pulse's upper edge, > 0.
+        // The pulse's upper edge, > 0 (a pulse without a window is NoTorque).
         Event::EmergencyStop { t, onset: BrakeOnset::Idle { edge } } => (10.0, t, edge),
+        Event::EmergencyStop { t, onset: BrakeOnset::NoTorque } => (11.0, t, 0.0),
         Event::BrakeHeld { t, holding_torque } => (1.0, t, holding_torque),
         Event::BrakeSlips { t, forward } => (2.0, t, if forward { 1.0 } else { 0.0 }),
         Event::LiftOff { t } => (3.0, t, 0.0),
@@ -330,14 +332,15 @@ fn encode_event(e: &Event) -> (f64, f64, f64) {
 }
 
 fn decode_event(r: &mut WordReader) -> Result<Event, StateError> {
-    let kind = r.count(10.0, "queued event")?;
+    let kind = r.count(11.0, "queued event")?;
     let t = r.finite("queued event time")?;
     let value = r.finite("queued event value")?;
     let flag = || if value == 1.0 { Ok(true) } else if value == 0.0 { Ok(false) } else { Err(StateError::Corrupt { what: "queued event" }) };
     Ok(match kind {
         0 => Event::EmergencyStop { t, onset: if flag()? { BrakeOnset::Holds } else { BrakeOnset::Slides } },
         10 if value > 0.0 => Event::EmergencyStop { t, onset: BrakeOnset::Idle { edge: value } },
-        10 => return Err(StateError::Corrupt { what: "queued event" }),
+        11 if value == 0.0 => Event::EmergencyStop { t, onset: BrakeOnset::NoTorque },
+        10 | 11 => return Err(StateError::Corrupt { what: "queued event" }),
         1 => Event::BrakeHeld { t, holding_torque: value },
         2 => Event::BrakeSlips { t, forward: flag()? },
         3 => Event::LiftOff { t },
@@ -632,6 +635,7 @@ mod tests {
             Event::EmergencyStop { t: 0.5, onset: BrakeOnset::Slides },
             Event::EmergencyStop { t: 0.5, onset: BrakeOnset::Holds },
             Event::EmergencyStop { t: 0.5, onset: BrakeOnset::Idle { edge: 102.09 } },
+            Event::EmergencyStop { t: 0.5, onset: BrakeOnset::NoTorque },
             Event::BrakeHeld { t: 1.0, holding_torque: -3.0 },
             Event::BrakeSlips { t: 1.5, forward: true },
             Event::LiftOff { t: 2.0 },
@@ -656,6 +660,7 @@ mod tests {
         assert!(read([0.0, 1.0, 0.5]).is_err(), "half a hold");
         assert!(read([10.0, 1.0, 0.0]).is_err(), "an idle brake's edge at 0");
         assert!(read([10.0, 1.0, -1.0]).is_err(), "a negative edge");
-        assert!(read([11.0, 1.0, 0.0]).is_err(), "no event kind 11");
+        assert!(read([11.0, 1.0, 1.0]).is_err(), "a pulse without a window has no value");
+        assert!(read([12.0, 1.0, 0.0]).is_err(), "no event kind 12");
     }
 }

@@ -95,13 +95,25 @@ pub enum BrakeOnset {
     /// [rad/s], where the pulse gives no torque, and its speed does not
     /// fall: the brake acts only once the speed falls below the edge.
     Idle { edge: f64 },
+    /// J1 slides, and the smoothed pulse is positive at no speed (small
+    /// c1, c2): the brake gives no sliding torque, it can only hold J1 at rest.
+    NoTorque,
 }
 
 impl BrakeOnset {
     /// The onset of a brake just applied to a run at `y`.
     pub(crate) fn of(pt: &Powertrain, y: &State) -> Self {
+        let sliding = matches!(pt.modes.brake, BrakeMode::Forward | BrakeMode::Backward);
         if pt.modes.brake == BrakeMode::Stuck {
-            BrakeOnset::Holds
+            // A hold the load exceeds at once slips in the same instant, and
+            // that line follows: no hold to speak of.
+            if pt.due_switch(y).is_none() {
+                BrakeOnset::Holds
+            } else {
+                BrakeOnset::Slides
+            }
+        } else if sliding && pt.brake_without_pulse() {
+            BrakeOnset::NoTorque
         } else if let Some(edge) = pt.idle_brake_edge(y) {
             BrakeOnset::Idle { edge }
         } else {
@@ -215,6 +227,11 @@ impl fmt::Display for Event {
                          gives no torque above it, and its speed does not fall: the brake acts only once the speed \
                          falls below that edge, and may never",
                         Num(edge)
+                    ),
+                    BrakeOnset::NoTorque => write!(
+                        f,
+                        ", but the smoothed brake's pulse is positive at no speed with these brake.c1 and brake.c2: \
+                         it gives no sliding torque, and can only hold J1 once J1 comes to rest"
                     ),
                 }
             }

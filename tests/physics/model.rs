@@ -251,6 +251,27 @@ fn an_emergency_stop_says_how_the_brake_takes_j1() {
     assert_eq!(o, BrakeOnset::Holds, "{line}");
     assert_eq!(line, "emergency stop at t = 0 s: drive off, brake on, holding J1 at rest");
     assert!(s.outputs().brake_held && s.outputs().w1 == 0.0);
+    // At rest under 25 N.m, above the hold's 19.11: it slips in the same
+    // instant, and that line follows; the stop's line claims no hold.
+    let stop = Inputs { emergency_stop: true, ..Inputs::default() };
+    let mut s = Simulation::new(Parameters { m2: 25.0, ..Parameters::default() }, 0.0, Some(1e-8), stop).unwrap();
+    let ev = run_to(&mut s, 1.0);
+    assert!(matches!(ev[..2], [Event::EmergencyStop { onset: BrakeOnset::Slides, .. }, Event::BrakeSlips { t, .. }] if t == 0.0), "{ev:?}");
+    // A pulse positive at no speed (c1 = c2 = 0.01: B < 0 everywhere) gives
+    // no sliding torque, opening or closing; the queued line survives a
+    // snapshot taken before the first step.
+    for direction in [Direction::Opening, Direction::Closing] {
+        let weak = Parameters { direction, brake: BrakeData { c1: 0.01, c2: 0.01, ..lc3.brake }, ..lc3 };
+        assert!((0..=1000).all(|i| pulse_by_formula(&weak, i as f64 * weak.wn / 1000.0) < 0.0), "test premise");
+        let s = Simulation::new(weak, 0.0, Some(1e-8), Inputs::default()).unwrap();
+        let mut bytes = Vec::new();
+        s.serialize(&mut bytes);
+        let mut restored = Simulation::deserialize(&bytes, &weak).expect("its own state, the stop queued");
+        let ev = run_to(&mut restored, 1.0);
+        assert!(matches!(ev.first(), Some(Event::EmergencyStop { onset: BrakeOnset::NoTorque, .. })), "{ev:?}");
+        assert!(ev[0].to_string().ends_with("it gives no sliding torque, and can only hold J1 once J1 comes to rest"));
+        assert_eq!(restored.outputs().brake_torque, 0.0);
+    }
 }
 
 #[test]

@@ -305,6 +305,10 @@ def test_a_bridge_file_never_replaces_an_output_that_is_not_its_report(tmp_path)
     assert proc.returncode == 0, proc.stderr
     proc, _ = job(tmp_path, MYBRIDGE, stop=1.0)
     assert proc.returncode == 0, "its own report is replaced: " + proc.stderr
+    # A report written before the mark existed holds the report's files only: replaced too.
+    os.remove(out / "mybridge" / ".bridge-report")
+    proc, _ = job(tmp_path, MYBRIDGE, stop=1.0)
+    assert proc.returncode == 0 and (out / "mybridge" / ".bridge-report").exists(), proc.stderr
 
 
 def test_a_brake_that_never_acts_is_flagged_and_shows_no_reduction(tmp_path):
@@ -366,13 +370,17 @@ def test_a_drive_too_weak_to_open_and_a_brake_too_weak_to_hold_are_flagged(tmp_p
     assert proc.returncode == 0, proc.stderr
     notes = [line for line in proc.stdout.splitlines() if line.startswith("note: ")]
     assert len(notes) == 1 and "M1max = 5 N.m is below the load M2 = 7.35 N.m: it cannot open the bridge" in notes[0]
+    assert "runs the deck below its closed position" in notes[0], notes
+    import bridge_file
+    on_supports = dict(PAPER, M1=5.0, drive=1, direction=1, preloaded=False, **{"motor.Mbd": 19.11})
+    assert "leaves the deck on its supports" in bridge_file.weak_drive(on_supports)
     page = open(out / "mybridge" / "report.html", encoding="utf-8").read()
     assert any("cannot open the bridge" in w for w in re.findall(r"<p class=warn>(.*?)</p>", page))
     proc, out = job(tmp_path, "[brake]\nlaw = 1\nMmax = 5.0\nMhold = 5.0\n", stop=5.0)
     assert proc.returncode == 0, proc.stderr
     notes = [line for line in proc.stdout.splitlines() if line.startswith("note: ")]
     assert len(notes) == 1 and notes[0].startswith("note: load case 3 braking at full speed, constant brake: brake slips"), notes
-    assert notes[0].endswith("the load exceeds the brake's holding capacity, and the bridge moves on"), notes
+    assert notes[0].endswith("the torque on the held J1 exceeds the brake's holding capacity, and J1 moves again"), notes
     page = open(out / "mybridge" / "report.html", encoding="utf-8").read()
     assert any("holding capacity" in w for w in re.findall(r"<p class=warn>(.*?)</p>", page))
 
@@ -406,8 +414,12 @@ def test_a_stiff_bridge_gets_figures_at_its_own_time_scale(tmp_path):
     swing (40 a period), and the layout needs no squeezing: matplotlib
     warns of nothing."""
     import figures
+    import numpy as np
     proc, out = job(tmp_path, REAL_SIZE, stop=10.0)
     assert proc.returncode == 0 and "Warning" not in proc.stderr, proc.stderr
+    (tmp_path / "realsize.toml").write_text(REAL_SIZE)
+    _, vs = load_cases.run(load_cases.DEFAULT_FMU, str(tmp_path / "o"), stop_time=2.0, plots=False,
+                           log=lambda *a: None, bridge=str(tmp_path / "realsize.toml"))
     p = dict(PAPER, J1=12.0, J2=85.0, k=4e5)
     period = 2 * 3.141592653589793 / (4e5 / 12 + 4e5 / 85) ** 0.5
     member = load_cases.Variant(1, "x", {})
@@ -415,6 +427,8 @@ def test_a_stiff_bridge_gets_figures_at_its_own_time_scale(tmp_path):
     assert figures._window([member], 10.0, p) == 0.1 and 3 * period < 0.1
     member.result = {"peakTime": [0.53]}
     assert figures._window([member], 10.0, PAPER) == 3.0, "the paper's bridge keeps its 3 s"
+    for v in vs:  # 40 samples a period, by the period written out above
+        assert np.max(np.diff(v.result["time"])) <= period / 40 * (1 + 1e-9), v.name
     with open(out / "mybridge" / "peaks.csv") as f:
         rows = list(csv.DictReader(f))
     assert float(rows[0]["time of peak [s]"]) == pytest.approx(0.0163, abs=5e-4), rows[0]
@@ -427,3 +441,11 @@ def test_item_names_are_read_as_a_sweep_reads_them_whatever_their_case():
     assert [bridge_file.convert("f", v, x) for x in ("squirrelCage", "SquirrelCage", "SLIPRING", 1)] == [2, 2, 3, 1]
     with pytest.raises(bridge_file.BridgeFileError, match="got \"squirrel cage\""):
         bridge_file.convert("f", v, "squirrel cage")
+
+
+def test_sweep_specs_check_the_id_column_and_real_values(tmp_path):
+    from bridge_sweep.spec import Spec, SpecError
+    kind = {"J1": "Real"}.get
+    Spec("[parameters]\nid = ['a', 'b']\nJ1 = [0.1, 0.2]").check_kinds(kind)
+    with pytest.raises(SpecError, match="J1 takes numbers"):
+        Spec("[parameters]\nJ1 = ['abc']").check_kinds(kind)

@@ -25,12 +25,11 @@ impl Value {
             Value::I(i) => f.set_integer(name, i),
         }
     }
-    /// As the FMU's message may print it: plainly, or in exponent form
-    /// where plain digits would run long (-1e-300, not 300 digits).
-    fn texts(self) -> [String; 2] {
+    /// As the FMU's message prints it (`domains::shown`: -1e-300, not 300 digits).
+    fn text(self) -> String {
         match self {
-            Value::R(x) => [format!("{x}"), format!("{x:e}")],
-            Value::I(i) => [format!("{i}"), format!("{i}")],
+            Value::R(x) => super::domains::shown(x),
+            Value::I(i) => format!("{i}"),
         }
     }
 }
@@ -110,7 +109,7 @@ pub(crate) fn domain_cases() -> Vec<DomainCase> {
 #[test]
 pub(crate) fn fmu_refuses_every_out_of_domain_parameter_with_one_clear_log_line() {
     for c in domain_cases() {
-        let what = format!("{} = {} (with {:?})", c.name, c.value.texts()[0], c.extra);
+        let what = format!("{} = {} (with {:?})", c.name, c.value.text(), c.extra);
         let f = Fmu::new();
         for (n, x) in &c.extra {
             assert_eq!(x.set(&f, n), OK, "{what}: {n}");
@@ -135,7 +134,7 @@ pub(crate) fn fmu_refuses_every_out_of_domain_parameter_with_one_clear_log_line(
                 assert_eq!(errors.len(), 1, "{what}: exactly one error line: {errors:?}");
                 let line = &errors[0].text;
                 assert!(line.contains(c.name), "{what}: the line names the variable: {line}");
-                assert!(c.value.texts().iter().any(|v| line.contains(v.as_str())), "{what}: the line gives the value: {line}");
+                assert!(line.contains(&c.value.text()), "{what}: the line gives the value: {line}");
                 assert!(line.len() < 400, "{what}: a line of {} characters: {line}", line.len());
                 let rule = ["must be", "need", "not an item", "refused: parameters and inputs must be finite"];
                 assert!(rule.iter().any(|r| line.contains(r)), "{what}: the line states the rule: {line}");

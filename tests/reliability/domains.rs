@@ -63,13 +63,22 @@ pub(crate) fn assert_refused(p: &Parameters, name: &str, value: f64, what: &str)
     let msg = err.to_string();
     assert!(err.names().split(", ").any(|n| n == name), "{what}: error names {:?}, not {name}: {msg}", err.names());
     assert!(msg.contains(name), "{what}: message does not name {name}: {msg}");
-    // The value as Rust prints it, or in exponent form where plain digits
-    // would run long (-5e-324, not 324 digits).
-    let shown = [format!("{value}"), format!("{value:e}")];
-    assert!(shown.iter().any(|v| msg.contains(v.as_str())), "{what}: message does not give the value {value}: {msg}");
+    // The value as the README says messages print numbers.
+    assert!(msg.contains(&shown(value)), "{what}: message does not give the value {}: {msg}", shown(value));
     assert!(msg.len() < 400, "{what}: {} characters: {msg}", msg.len());
     let states_rule = ["must be", "need", ">=", "<"].iter().any(|r| msg.contains(r));
     assert!(states_rule, "{what}: message does not state the rule: {msg}");
+}
+
+/// A number as the README says every message prints it: Rust's shortest
+/// digits, in exponent form below 1e-5 and from 1e16 up (-5e-324, not 324
+/// digits).
+pub(crate) fn shown(x: f64) -> String {
+    if x.is_finite() && x != 0.0 && !(1e-5..1e16).contains(&x.abs()) {
+        format!("{x:e}")
+    } else {
+        format!("{x}")
+    }
 }
 
 pub(crate) fn assert_accepted(p: &Parameters, what: &str) {
