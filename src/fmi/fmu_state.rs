@@ -34,7 +34,7 @@ use super::description::{GUID, INSTANTIATION_TOKEN};
 use super::instance::{Experiment, Instance, Session, TIME_TOLERANCE};
 use super::state_machine::Phase;
 use super::value::{Kind, Value};
-use super::variables::{read_settable, settable, write};
+use super::variables::{read_settable, settable, write, Calculated};
 use super::Standard;
 use crate::model::params::Parameters;
 use crate::simulation::{Exchange, Inputs, Simulation};
@@ -316,6 +316,11 @@ pub(crate) fn deserialize(bytes: &[u8], standard: Standard) -> Result<Session, S
             Some(ex)
         }
     };
+    // A run's parameters passed exitInitializationMode, which also refuses
+    // calculated parameters that overflow: so must a restored one's.
+    if sim.is_some() || exchange.is_some() {
+        Calculated::checked(&params).map_err(|e| format!("state refused: {e}"))?;
+    }
     // Which run a state needs: Co-Simulation's from a step on, Model
     // Exchange's in its own modes; none before initialization ends. A
     // terminated state holds one of them, an error state one or none (its
