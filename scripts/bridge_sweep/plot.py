@@ -88,6 +88,10 @@ def plot(output, fig_path, input_columns, iface):
         s.scatter(x, pick["peakSpringTorque"], s=4, color="tab:blue", label="peak")
         var = iface.all[name]
         s.set_xlabel(f"{name} [{var.unit}]" if var.unit else name)
+        if var.kind != "Real":  # an enumeration, an integer or a Boolean: ticks at its values, by name
+            values = sorted(int(v) for v in pd.unique(x))
+            names = dict((value, item) for item, value in var.items)
+            s.set_xticks(values, [f"{v} {names[v]}" if v in names else str(v) for v in values])
         s.set_ylabel(f"torque [{unit}]")
         s.set_title(f"against {name}, the largest effect (Spearman rho = {rho:+.2f})",
                     fontsize=10)

@@ -192,7 +192,15 @@ class Spec:
         if self.method == "lhs":
             u = qmc.LatinHypercube(d=d, seed=self.seed).random(self.n)
         else:
-            u = qmc.Sobol(d=d, scramble=True, seed=self.seed).random(self.n)
+            import warnings
+            with warnings.catch_warnings():
+                # scipy's warning, said once in the sweep's own words below
+                warnings.simplefilter("ignore", UserWarning)
+                u = qmc.Sobol(d=d, scramble=True, seed=self.seed).random(self.n)
+            if self.n & (self.n - 1):
+                import sys
+                print(f"sweep: note: a Sobol sample is balanced at a power of 2 points; n = {self.n:,} is not "
+                      f"(n = {1 << self.n.bit_length():,} would be)", file=sys.stderr)
         return np.column_stack([dist.ppf(u[:, j]) for j, (_, _, dist) in enumerate(self.ranges.values())])
 
     def n_points(self):
