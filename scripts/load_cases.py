@@ -43,8 +43,8 @@ LOAD_CASES = {1: "1 opening from closed", 2: "2 accelerating / decelerating", 3:
 # The same load cases run in the closing direction (direction = 2).
 LOAD_CASES_CLOSING = {1: "1 closing from open", 2: "2 accelerating / decelerating, closing",
                       3: "3 braking at full speed, closing"}
-# The longest run the job takes: its samples (every 5 ms) are kept in memory
-# for the figures, an hour's worth is 720 000 of them.
+# The longest run the job takes: its samples (every 5 ms or finer, at most
+# 200 000 a run) are kept in memory for the figures.
 MAX_STOP_TIME = 3600.0
 # The file in a bridge's own output directory that marks it as one, so that
 # a bridge file named like another output (bench_sweep.toml) never replaces it.
@@ -140,7 +140,7 @@ OVERLOAD = re.compile(r"motor (pulls out|overhauled|driven backwards) at t = ")
 # gives no torque and nothing slows J1 (Interpretations 6).
 IDLE_BRAKE = re.compile(r"emergency stop at t = .*(: the brake acts only once the speed falls below that edge"
                         r"|it gives no sliding torque)")
-# Its line of a held brake that lets go again: the load exceeds its holding capacity.
+# Its line of a held brake that lets go again: the torque on J1 exceeds its holding capacity.
 BRAKE_SLIPS = re.compile(r"brake slips at t = ")
 
 

@@ -78,23 +78,23 @@ def _distribution(name, r, source="spec"):
     d = r.get("distribution", "uniform")
     need = {"uniform": ("low", "high"), "loguniform": ("low", "high"), "normal": ("mean", "std")}
     if d not in need:
-        raise SpecError(f"spec: {name}: unknown distribution '{d}' (uniform, loguniform, normal)")
+        raise SpecError(f"{source}: {name}: unknown distribution '{d}' (uniform, loguniform, normal)")
     missing = [k for k in need[d] if k not in r]
     if missing:
-        raise SpecError(f"spec: {name}: a {d} range needs {', '.join(missing)}")
+        raise SpecError(f"{source}: {name}: a {d} range needs {', '.join(missing)}")
     if d == "uniform":
         if not r["high"] > r["low"]:
-            raise SpecError(f"spec: {name}: high must be > low")
+            raise SpecError(f"{source}: {name}: high must be > low")
         return d, stats.uniform(loc=r["low"], scale=r["high"] - r["low"])
     if d == "loguniform":
         if not r["high"] > r["low"] > 0:
-            raise SpecError(f"spec: {name}: loguniform needs 0 < low < high")
+            raise SpecError(f"{source}: {name}: loguniform needs 0 < low < high")
         return d, stats.loguniform(r["low"], r["high"])
     mean, std = float(r["mean"]), float(r["std"])
     if not std > 0:
-        raise SpecError(f"spec: {name}: std must be > 0")
+        raise SpecError(f"{source}: {name}: std must be > 0")
     if "low" in r and "high" in r and not r["high"] > r["low"]:
-        raise SpecError(f"spec: {name}: high must be > low")
+        raise SpecError(f"{source}: {name}: high must be > low")
     lo, hi = (r.get("low", -math.inf) - mean) / std, (r.get("high", math.inf) - mean) / std
     return d, stats.truncnorm(lo, hi, loc=mean, scale=std)
 
