@@ -105,6 +105,7 @@ class Spec:
             doc = tomllib.loads(text)
         except tomllib.TOMLDecodeError as e:
             raise SpecError(f"{source}: {e}")
+        self.source = source
         _unknown(source, "the spec", list(doc), ("sample", "parameters"))
         sample = doc.get("sample", {})
         if not isinstance(sample, dict):
@@ -158,15 +159,15 @@ class Spec:
         Boolean, before any row is made."""
         for name in self.ranges:
             if kind_of(name) != "Real":
-                raise SpecError(f"spec: {name} is not a real variable: give its values as a list, not a range")
+                raise SpecError(f"{self.source}: {name} is not a real variable: give its values as a list, not a range")
         for name, values in [*self.lists.items(), *((n, [v]) for n, v in self.constants.items())]:
             kind = kind_of(name)
             if kind is None:  # the id column: any label
                 continue
             if kind != "Boolean" and any(isinstance(x, bool) for x in values):
-                raise SpecError(f"spec: {name} takes numbers or item names, not true/false (got {values!r})")
+                raise SpecError(f"{self.source}: {name} takes numbers or item names, not true/false (got {values!r})")
             if kind == "Real" and any(isinstance(x, str) for x in values):
-                raise SpecError(f"spec: {name} takes numbers (got {values!r})")
+                raise SpecError(f"{self.source}: {name} takes numbers (got {values!r})")
 
     @classmethod
     def load(cls, path):
