@@ -134,6 +134,13 @@ pub enum BrakeMode {
     Stuck,
 }
 
+impl BrakeMode {
+    /// Whether the brake slides, in either direction.
+    pub fn slides(self) -> bool {
+        matches!(self, BrakeMode::Forward | BrakeMode::Backward)
+    }
+}
+
 /// Where the deck is with respect to its supports (load case 1, not preloaded).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum DeckMode {
@@ -456,7 +463,7 @@ impl Powertrain {
     }
 
     fn brake_has_reach(&self) -> bool {
-        let sliding = matches!(self.modes.brake, BrakeMode::Forward | BrakeMode::Backward);
+        let sliding = self.modes.brake.slides();
         sliding && !self.modes.brake_clipped && self.brake.law == BrakeLaw::Smoothed
     }
 
@@ -483,7 +490,7 @@ impl Powertrain {
     /// speed does not fall at `y`: a brake that does not act unless the
     /// motion slows by itself (a load that drives the bridge on, or none).
     pub fn idle_brake_edge(&self, y: &State) -> Option<f64> {
-        let sliding = matches!(self.modes.brake, BrakeMode::Forward | BrakeMode::Backward);
+        let sliding = self.modes.brake.slides();
         let (_, vb) = self.pulse_window();
         // No window at all (`brake_without_pulse`) has no edge to fall below.
         if !(sliding && self.modes.brake_clipped && self.brake_window.is_some() && self.sliding_speed(y) >= vb) {

@@ -303,7 +303,7 @@ pub(super) fn read_modes(r: &mut WordReader, pt: &Powertrain) -> Result<Modes, S
     if (brake != BrakeMode::Released) != emergency_stop {
         return Err(StateError::Corrupt { what: "brake applied without an emergency stop, or the reverse" });
     }
-    let sliding = matches!(brake, BrakeMode::Forward | BrakeMode::Backward);
+    let sliding = brake.slides();
     if brake_clipped && !(sliding && pt.brake.law == crate::BrakeLaw::Smoothed) {
         return Err(StateError::Corrupt { what: "brake clipping without a sliding smoothed brake" });
     }

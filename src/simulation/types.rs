@@ -103,7 +103,7 @@ pub enum BrakeOnset {
 impl BrakeOnset {
     /// The onset of a brake just applied to a run at `y`.
     pub(crate) fn of(pt: &Powertrain, y: &State) -> Self {
-        let sliding = matches!(pt.modes.brake, BrakeMode::Forward | BrakeMode::Backward);
+        let sliding = pt.modes.brake.slides();
         if pt.modes.brake == BrakeMode::Stuck {
             // A hold the load exceeds at once slips in the same instant, and
             // that line follows: no hold to speak of.
