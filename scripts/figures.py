@@ -102,8 +102,10 @@ def characteristics(vs, p, out, written):
     def pulse_torque(c1, c2, normalize=True):
         """Mb over vv by docs/model.md §4, clipped at 0 and, normalised, scaled to Mmax at its top."""
         bp = np.maximum(0, brake_pulse(vv, c1, c2, wn))
+        if not normalize:
+            return mmax * bp
         bmax = brake_pulse(np.linspace(0, wn, 20001), c1, c2, wn).max()
-        return mmax * bp / bmax if normalize and bmax > 0 else (mmax * bp if not normalize else 0 * vv)
+        return mmax * bp / bmax if bmax > 0 else 0 * vv
 
     c1, c2 = p["brake.c1"], p["brake.c2"]
     own_is_paper_like = c1 == c2 and p["brake.normalize"]
